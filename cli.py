@@ -523,10 +523,10 @@ def tune_cmd(
 
     from .errors import OptionError
     from .io import load_plant, write_json
-    from .tuning.architectures import GAIN_UNITS, check_arch
+    from .architectures.registry import get as get_arch
     from .tuning.weightloop import METHODS, tune
 
-    check_arch(arch)
+    units = get_arch(arch).units
     if method not in METHODS:
         raise OptionError(f"--method: must be one of {', '.join(METHODS)}, got {method!r}")
     if scaling not in ("A", "B"):
@@ -563,7 +563,7 @@ def tune_cmd(
              f"{'stable' if r.stable else 'UNSTABLE'}, {r.seconds:.1f} s")
         for k, v in r.gains.items():
             sign = r.signs.get(k, "")
-            unit = "[-]" if GAIN_UNITS[k] == "-" else GAIN_UNITS[k]
+            unit = "[-]" if units[k] == "-" else units[k]
             echo(f"  {k:9s} = {v:.6g} {unit}" + (f"  ({sign})" if sign else ""))
         echo(f"  binding: {', '.join(d['binding'])}; channel norms: "
              + ", ".join(f"{k} {v:.3g}" for k, v in d["channel_norms"].items())

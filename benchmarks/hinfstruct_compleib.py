@@ -26,8 +26,10 @@ import scipy.optimize
 
 from mmtool.io import read_json
 from mmtool.tuning.hinfnorm import hinf_norm, hinf_norm_bisection
-from mmtool.tuning.structured import (PDT1, Controller, Gain, GeneralizedPlant, TunableParam, closed_loop_norm,
-                                      hinfstruct, load_sof_problems)
+from mmtool.architectures.blocks import PDT1, Gain
+from mmtool.architectures.controller import Controller
+from mmtool.architectures.params import TunableParam
+from mmtool.tuning.structured import GeneralizedPlant, closed_loop_norm, hinfstruct, load_sof_problems
 
 ROOT = Path(__file__).resolve().parents[1]
 FILE = ROOT.parent / "shared" / "benchmarks" / "sof_compleib.json"

@@ -15,7 +15,7 @@ import math
 import time
 
 from mmtool.models import default_plant
-from mmtool.tuning.architectures import controller_structure, generalized_plant
+from mmtool.tuning.synthesis import controller_structure, generalized_plant
 from mmtool.tuning.structured import hinfstruct
 from mmtool.tuning.weightloop import tune
 

@@ -2,7 +2,7 @@
 
 Every experiment takes one axis plant (:class:`mmtool.models.AxisPlant`), an
 architecture (``"unified"`` | ``"lf"`` | ``"rb"``) and its gains dict (the
-contract keys of :data:`mmtool.emulator.controllers.GAIN_KEYS`), runs the
+contract keys of :mod:`mmtool.architectures`), runs the
 paper's procedure with one sensor-noise seed per repetition and returns a
 frozen result with ``to_dict()``.  The metric definitions (thresholds, bands,
 windows) are in ``docs/experiments.md`` and in :class:`MetricSettings`; they are
@@ -29,7 +29,9 @@ import numpy as np
 
 from ..errors import ConvergenceError, DataError, OptionError, UnstableError
 from ..models import AxisPlant
-from .controllers import ARCHITECTURES, GAIN_KEYS, check_gains, make_controller
+from ..architectures.paper import PAPER_NAMES as ARCHITECTURES
+from ..architectures.registry import check_gains, get as get_arch, names as known_architectures
+from .controllers import make_controller
 from .metrics import (cutoff_hz, first_time, quintic, relative_improvement, rmse, settling_time,
                       spiral)
 from .plant import AxisEmulator, EmulatorConfig, State
@@ -38,7 +40,7 @@ __all__ = ["DEFAULT_CONFIG", "MetricSettings", "Summary", "BandwidthRun", "Bandw
            "CollisionRun", "CollisionResult", "TrajectoryRun", "TrajectoryResult", "PegRun",
            "PegResult", "ComparisonRow", "ComparisonTable", "PAPER", "EXPERIMENTS",
            "bandwidth_experiment", "collision_experiment", "trajectory_experiment",
-           "peg_in_hole_experiment", "comparison_table", "check_gains", "in_contact_state", "run_experiments",
+           "peg_in_hole_experiment", "comparison_table", "in_contact_state", "run_experiments",
            "PAPER_RUNS", "load_gains_file", "collision_metrics", "trajectory_metrics", "force_trajectory"]
 
 #: Emulator options used by the experiments unless given: 1 kHz controller, force sensor
@@ -504,7 +506,7 @@ def collision_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
         rec = _run(emu, ctrl, duration, what=f"collision (gap {gap * 1e3:g} mm, seed {s})", arch=arch, gains=g,
                    surface=gap, initial=init, seed=s)
         mt = collision_metrics(rec.t, rec.measured["F"], rec.measured["xp"], F_des=F_des,
-                               rom_m=plant.rom_m, metrics=metrics, has_xp=arch != "rb")
+                               rom_m=plant.rom_m, metrics=metrics, has_xp=get_arch(arch).uses_micro)
         contact = np.asarray(rec.true["contact"])
         v_imp = None
         if contact.any():
@@ -615,7 +617,7 @@ def trajectory_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any],
         ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)
         rec = _run(emu, ctrl, duration, what=f"trajectory (seed {s})", arch=arch, gains=g, surface=surface,
                    initial=init, seed=s)
-        mt = trajectory_metrics(F_des, rec.measured["F"], rec.measured["xp"], has_xp=arch != "rb")
+        mt = trajectory_metrics(F_des, rec.measured["F"], rec.measured["xp"], has_xp=get_arch(arch).uses_micro)
         out.append(TrajectoryRun(seed=s, **mt))
         if i == 0:
             trace = _trace(rec, F_des)
@@ -1015,8 +1017,8 @@ def load_gains_file(path) -> tuple[str, dict[str, dict[str, float]]]:
         raise DataError(f"{src}: expected a JSON object with 'arch' and 'gains' (a mmtool tune result), "
                         f"got {type(d).__name__}")
     arch = d.get("arch")
-    if arch not in ARCHITECTURES:
-        raise DataError(f"{src}: key 'arch' must be one of {', '.join(ARCHITECTURES)}, got {arch!r}; "
+    if arch not in known_architectures():
+        raise DataError(f"{src}: key 'arch' must be one of {', '.join(known_architectures())}, got {arch!r}; "
                         f"give a mmtool tune result")
     try:
         if "axes" in d and "gains" not in d:

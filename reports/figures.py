@@ -199,7 +199,7 @@ def _draw_table(ax, header, rows, col_widths, fontsize=8.5, loc="upper center"):
 def tuning_table(tunes: Any, *, title: str | None = None) -> Figure:
     """Tuning summary (gamma, crossovers, bandwidth, resonance peak, binding channel, scaling)
     and every gain with its SI unit and sign, per architecture; the tuner's notes below."""
-    from ..tuning.architectures import GAIN_UNITS
+    from ..architectures.registry import get as get_arch, names
 
     ts = _tunes(tunes)
     with rc_context(STYLE):
@@ -223,14 +223,16 @@ def tuning_table(tunes: Any, *, title: str | None = None) -> Figure:
         _draw_table(a1, ["architecture", "axis", "γ", "w_co,F [Hz]", "w_co,x [Hz]", "bandwidth [Hz]",
                          "peak [dB]", "binding", "scaling (F_ref / F_norm)", "stable"], rows,
                     [0.14, 0.05, 0.08, 0.09, 0.09, 0.1, 0.08, 0.1, 0.17, 0.06])
-        keys = [k for k in ("c_F_M", "c_F_mu", "c_F", "k_x", "c_x", "k_p", "k_d", "T_filter")
-                if any(k in t.get("gains", {}) for t in ts)]
+        units: dict[str, str] = {}
+        for name in names():
+            units.update(get_arch(name).units)
+        keys = list(dict.fromkeys(k for t in ts for k in t.get("gains", {})))
         grows = []
         for t in ts:
             g = t.get("gains", {})
             grows.append([_tune_label(t), str(t.get("axis", ""))]
                          + [("inf" if g[k] is None else f"{_num(g[k]):.5g}") if k in g else "" for k in keys])
-        _draw_table(a2, ["architecture", "axis"] + [f"{k} [{GAIN_UNITS.get(k, '')}]" for k in keys], grows,
+        _draw_table(a2, ["architecture", "axis"] + [f"{k} [{units.get(k, '')}]" for k in keys], grows,
                     [0.14, 0.05] + [0.1] * len(keys))
         notes = [f"{t.get('arch')}/{t.get('axis')}: {n}" for t in ts for n in t.get("notes", [])]
         notes.insert(0, "Gains in SI units (the controller's force gain is 1/c_F; inf = zero gain); "
@@ -580,7 +582,8 @@ def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = 
     position error ``|(xp_des - xp)/F_des|`` [m/N] against ``x_max / (F_ref |W_x|)``; micro
     command ``|u_a/F_des|`` [(m/s)/N] against ``1 / (F_ref W_v)``.  rb has the force channel only.
     """
-    from ..tuning.architectures import closed_loop_matrices
+    from ..architectures.registry import get as get_arch
+    from ..tuning.loops import closed_loop_matrices
 
     ts = _tunes(tunes)
     f = _logspace_hz(*f_range_hz, 500)
@@ -597,7 +600,7 @@ def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = 
             arch = t["arch"]
             ax_plant = _axis_plant(plant, t.get("axis", "x"))
             w = t["weights"]
-            outs = ["e_F"] if arch == "rb" else ["e_F", "xp", "u_a"]
+            outs = ["e_F", "xp", "u_a"] if get_arch(arch).uses_micro else ["e_F"]
             A, B, C, D = closed_loop_matrices(ax_plant, arch, _gains(t), outputs=outs)
             H = _freqresp(A, B[:, [0]], C, D[:, [0]], f)[:, :, 0]
             F_ref, F_norm, x_max = float(w["F_ref"]), float(w["F_norm"]), float(w["x_max"])
@@ -618,7 +621,7 @@ def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = 
                 if pname in cn and cn[pname] is not None:
                     bind = " (binding)" if pname in t.get("binding", []) else ""
                     ax.set_title(f"{pname}: ||·||∞ = {cn[pname]:.3g}{bind}", loc="left", fontsize=8.5)
-                if j == 0 or arch == "rb":
+                if j == 0 or not get_arch(arch).uses_micro:
                     ax.set_ylabel(ylabel)
                 ax.legend(loc="best")
             wco = _num(t.get("wco_F_hz"))
@@ -630,7 +633,7 @@ def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = 
 
 
 def _closed_F(plant: Any, t: Mapping[str, Any]):
-    from ..tuning.architectures import closed_loop_matrices
+    from ..tuning.loops import closed_loop_matrices
 
     ax_plant = _axis_plant(plant, t.get("axis", "x"))
     return closed_loop_matrices(ax_plant, t["arch"], _gains(t), outputs=["F", "xp"])

@@ -7,10 +7,11 @@ import pytest
 
 from mmtool.errors import OptionError, PlantError
 from mmtool.models import default_plant
-from mmtool.tuning.architectures import (ARCHS, COMMANDS, GAIN_KEYS, MEASUREMENTS, closed_loop,
-                                         closed_loop_matrices, controller_matrices, controller_structure,
-                                         gain_signs, gains_from_theta, generalized_plant, physical_plant,
-                                         plant_variants, synthesis_plant, theta_from_gains)
+from mmtool.architectures.paper import PAPER_NAMES as ARCHS
+from mmtool.architectures.registry import get
+from mmtool.tuning.loops import closed_loop, closed_loop_matrices
+from mmtool.tuning.plant import physical_plant, plant_variants
+from mmtool.tuning.synthesis import controller_structure, generalized_plant, synthesis_plant
 from mmtool.tuning.hinfnorm import hinf_norm, spectral_abscissa
 from mmtool.tuning.weights import paper_weights
 
@@ -71,11 +72,11 @@ def test_closed_loops_track_force_and_centre_the_micro(arch):
 def test_unified_control_law_signs():
     """u_a = e_F/c_F_mu + G_x (xp_des - xp): a static check of every path's sign."""
     g = dict(GAINS["unified"], c_x=0.0)
-    Ak, Bk, Ck, Dk = controller_matrices("unified", g)
-    assert MEASUREMENTS["unified"] == ("e_F", "x_err") and COMMANDS["unified"] == ("u_M", "u_a")
+    Ak, Bk, Ck, Dk = get("unified").matrices(g)
+    assert get("unified").measurements == ("e_F", "xp_des - xp") and get("unified").commands == ("u_M", "u_a")
     K0 = Dk - Ck @ np.linalg.solve(Ak, Bk)
     np.testing.assert_allclose(K0, [[1 / 1650.0, 0.0], [1 / 560.0, 1.0]])
-    Ak, Bk, Ck, Dk = controller_matrices("lf", GAINS["lf"])
+    Ak, Bk, Ck, Dk = get("lf").matrices(GAINS["lf"])
     np.testing.assert_allclose(Dk - Ck @ np.linalg.solve(Ak, Bk), [[0.0, 20.0], [1 / 1045.0, 0.0]])
     # lf: +xp (extended) drives the macro toward the environment (+u_M): a closed-loop DC check
     cl = closed_loop(AX, "lf", GAINS["lf"], outputs=["x_M"])
@@ -83,14 +84,14 @@ def test_unified_control_law_signs():
 
 
 def test_gains_theta_round_trip_and_signs():
-    th = theta_from_gains("unified", GAINS["unified"])
+    th = get("unified").values(GAINS["unified"])
     assert th["g_F_M"] == pytest.approx(1 / 1650.0)
-    assert gains_from_theta("unified", th) == pytest.approx(GAINS["unified"])
-    assert gains_from_theta("rb", {"g_F": 0.0}) == {"c_F": math.inf}
-    assert gain_signs(GAINS["unified"]) == {"c_F_M": "+", "c_F_mu": "+", "k_x": "+", "c_x": "-"}
-    with pytest.raises(OptionError, match=r"gains for arch 'lf': missing k_d"):
-        theta_from_gains("lf", {"c_F": 1.0, "k_p": 1.0, "T_filter": 0.01})
-    with pytest.raises(OptionError, match=r"--arch: must be one of unified, lf, rb, got 'ff'"):
+    assert get("unified").gains_from_values(th) == pytest.approx(GAINS["unified"])
+    assert get("rb").gains_from_values({"g_F": 0.0}) == {"c_F": math.inf}
+    assert get("unified").signs(GAINS["unified"]) == {"c_F_M": "+", "c_F_mu": "+", "k_x": "+", "c_x": "-"}
+    with pytest.raises(OptionError, match=r"gains: lf gains miss key 'k_d'"):
+        get("lf").values({"c_F": 1.0, "k_p": 1.0, "T_filter": 0.01})
+    with pytest.raises(OptionError, match=r"--arch: architecture 'ff' unknown; use one of unified, lf, rb"):
         closed_loop(AX, "ff", {})
 
 
@@ -99,7 +100,7 @@ def test_generalized_plant_channels(arch):
     ws = paper_weights(wco_F=2 * math.pi * 20)
     sp = synthesis_plant(AX, arch, ws)
     assert sp.z_names == (("p_F",) if arch == "rb" else ("p_F", "p_x", "p_v"))
-    A, B, C, D = sp.close(*controller_matrices(arch, GAINS[arch]))
+    A, B, C, D = sp.close(*get(arch).matrices(GAINS[arch]))
     # at high frequency e_F -> F_ref r, so |p_F| -> K_hf,F F_ref / F_norm = 0.5
     assert abs(D[0, 0]) == pytest.approx(0.5)
     hf = C[0] @ np.linalg.solve(1j * 1e7 * np.eye(A.shape[0]) - A, B[:, 0]) + D[0, 0]
@@ -119,13 +120,14 @@ def test_generalized_plant_channels(arch):
 
 @pytest.mark.parametrize("arch", ARCHS)
 def test_structured_controller_matches_the_independent_one(arch):
-    """The hinfstruct Controller (H-infinity engineer's blocks) and controller_matrices agree."""
+    """The tunable structure handed to hinfstruct, at the gains' values, and the fixed LTI
+    controller give the same closed-loop norm."""
     from mmtool.tuning.structured import closed_loop_norm
 
-    th = theta_from_gains(arch, GAINS[arch])
+    th = get(arch).values(GAINS[arch])
     ctrl = controller_structure(arch, init=th)
     ws = paper_weights(wco_F=2 * math.pi * 30)
-    ref = hinf_norm(synthesis_plant(AX, arch, ws).close(*controller_matrices(arch, GAINS[arch])))
+    ref = hinf_norm(synthesis_plant(AX, arch, ws).close(*get(arch).matrices(GAINS[arch])))
     got = closed_loop_norm(generalized_plant(AX, arch, ws), ctrl, th)
     assert got.gamma == pytest.approx(ref.gamma, rel=1e-8)
     assert set(ctrl.values()) == set(th)
@@ -137,7 +139,7 @@ def test_physical_signs_bound_the_gains():
     free = controller_structure("unified")
     assert all(p.lower == -math.inf for p in free.params if p.name != "T_filter")
     assert set(p.name for p in free.params) == {"g_F_M", "g_F_mu", "k_x", "c_x", "T_filter"}
-    assert tuple(GAIN_KEYS["lf"]) == ("c_F", "k_p", "k_d", "T_filter")
+    assert get("lf").keys == ("c_F", "k_p", "k_d", "T_filter")
 
 
 def test_plant_variants():

@@ -103,7 +103,7 @@ ERRORS = [
                  r"--positions 0: must be in 1\.\.27", id="emulate-positions"),
     pytest.param(["tune", "{d}/missing.json", "--arch", "rb"], 1, r"missing\.json: plant JSON not found",
                  id="tune-missing-plant"),
-    pytest.param(["tune", "{d}/plant.json", "--arch", "ff"], 2, r"--arch: must be one of", id="tune-arch"),
+    pytest.param(["tune", "{d}/plant.json", "--arch", "ff"], 2, r"--arch: architecture 'ff' unknown; use one of", id="tune-arch"),
     pytest.param(["tune", "{d}/plant.json", "--arch", "rb", "--scaling", "A"], 3, r"scaling A.*K_hf,F = 10 is infeasible",
                  id="tune-infeasible"),
     pytest.param(["hinfstruct", "{d}/missing.json", "--problem", "T1"], 1, r"missing\.json: problems file not found",

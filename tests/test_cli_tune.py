@@ -50,7 +50,7 @@ def test_tune_manual_lf_all_axes(plant_file, tmp_path):
 
 
 @pytest.mark.parametrize("args, code, match", [
-    (["--arch", "ff"], 2, r"--arch: must be one of unified, lf, rb, got 'ff'"),
+    (["--arch", "ff"], 2, r"--arch: architecture 'ff' unknown; use one of unified, lf, rb"),
     (["--arch", "unified", "--method", "manual"], 2, r"--method manual: .*--arch lf only"),
     (["--arch", "lf", "--method", "fast"], 2, r"--method: must be one of hinf, manual, got 'fast'"),
     (["--arch", "rb", "--scaling", "C"], 2, r"--scaling: must be A or B, got 'C'"),

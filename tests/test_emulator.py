@@ -11,7 +11,7 @@ import pytest
 
 from mmtool.errors import OptionError
 from mmtool.models import Flexure, default_axis
-from mmtool.emulator.controllers import (DerivativeFilter, CommandPlayer, make_controller)
+from mmtool.emulator.controllers import CommandPlayer, make_controller
 from mmtool.emulator.plant import AxisEmulator, EmulatorConfig, State
 
 DT = 1e-3
@@ -305,18 +305,14 @@ def test_closed_loop_reaches_force_and_centres_micro(ax, arch, gains):
     assert np.all(np.abs(rec.true["xa"]) <= ax.rom_m * (1 + 1e-12))
 
 
-def test_derivative_filter_tustin_and_zoh():
-    T, dt = 0.01, 1e-3
-    tus = DerivativeFilter(T, dt)
-    ref = control.c2d(control.tf([1, 0], [T, 1]), dt, "tustin")
-    w = np.array([1.0, 30.0, 300.0])
-    np.testing.assert_allclose(tus.tf()(np.exp(1j * w * dt)), ref(np.exp(1j * w * dt)), rtol=1e-12)
-    z = DerivativeFilter(T, dt, method="zoh")
-    # held-input discretization: the ramp e = t gives y -> dt / (T (1 - exp(-dt/T)))
-    y = [z(k * dt) for k in range(400)]
-    assert y[-1] == pytest.approx(dt / (T * (1 - math.exp(-dt / T))), rel=1e-9)
-    with pytest.raises(OptionError, match="method 'euler' unknown"):
-        DerivativeFilter(T, dt, method="euler")
+def test_pdt1_block_is_tustin_of_the_continuous_law():
+    """The emulator's PDT1 difference equation is python-control's Tustin map of k + c s/(T s + 1)."""
+    g = {"c_F": 1000.0, "k_p": 2.0, "k_d": 0.2, "T_filter": 0.01}
+    ctrl = make_controller("lf", g, dt=DT)
+    blk = {b.name: b for b in ctrl.discrete.blocks}["position_macro"]
+    ref = control.c2d(control.tf([g["k_p"] * g["T_filter"] + g["k_d"], g["k_p"]], [g["T_filter"], 1]), DT, "tustin")
+    z = np.exp(1j * np.array([1.0, 30.0, 300.0]) * DT)
+    np.testing.assert_allclose(np.polyval(blk.b, z) / np.polyval(blk.a, z), ref(z), rtol=1e-12)
 
 
 def test_controller_errors():
@@ -326,7 +322,7 @@ def test_controller_errors():
         make_controller("pid", {}, dt=DT)
     with pytest.raises(OptionError, match="'c_F' = 0 is not allowed"):
         make_controller("rb", {"c_F": 0.0}, dt=DT)
-    with pytest.raises(OptionError, match="T_filter: must be a positive"):
+    with pytest.raises(OptionError, match="'T_filter' must be a time constant > 0 s"):
         make_controller("lf", {"c_F": 1.0, "k_p": 1.0, "k_d": 0.1, "T_filter": 0.0}, dt=DT)
     ctrl = make_controller("rb", {"c_F": math.inf}, dt=DT)
     from mmtool.emulator.plant import Measurement

@@ -10,9 +10,10 @@ import control
 import numpy as np
 import pytest
 
+from mmtool.architectures.registry import check_gains
 from mmtool.emulator.controllers import make_controller
 from mmtool.emulator.experiments import (PAPER, BandwidthResult, CollisionResult, _Resumable, _state_at,
-                                         bandwidth_experiment, check_gains, collision_experiment,
+                                         bandwidth_experiment, collision_experiment,
                                          collision_metrics, comparison_table, force_trajectory,
                                          in_contact_state, load_gains_file, peg_in_hole_experiment,
                                          trajectory_experiment, trajectory_metrics, Summary)

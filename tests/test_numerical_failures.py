@@ -38,7 +38,9 @@ from mmtool.models import default_plant
 from mmtool.sysid.estimators import identify_lowpass2
 from mmtool.sysid.simulate import lsim_ct
 from mmtool.sysid.srivc import Experiment, srivc
-from mmtool.tuning.structured import Controller, Gain, GeneralizedPlant, hinfstruct
+from mmtool.architectures.blocks import Gain
+from mmtool.architectures.controller import Controller
+from mmtool.tuning.structured import GeneralizedPlant, hinfstruct
 from mmtool.tuning.weightloop import tune
 
 runner = CliRunner()

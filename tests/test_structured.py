@@ -12,8 +12,10 @@ import scipy.optimize
 from mmtool.errors import DataError, OptionError, UnstableError
 from mmtool.io import read_json
 from mmtool.tuning.hinfnorm import hinf_norm
-from mmtool.tuning.structured import (PDT1, PID, Controller, Gain, GeneralizedPlant, StaticGain, TunableParam,
-                                      UserBlock, _Objective, _Problem, _Transform, closed_loop,
+from mmtool.architectures.blocks import PDT1, PID, Gain, StaticGain, UserBlock
+from mmtool.architectures.controller import Controller
+from mmtool.architectures.params import TunableParam
+from mmtool.tuning.structured import (GeneralizedPlant, _Objective, _Problem, _Transform, closed_loop,
                                       closed_loop_norm, hinfstruct, load_sof_problems)
 
 s = control.tf("s")

@@ -7,8 +7,10 @@ import pytest
 
 from mmtool.errors import InfeasibleError, OptionError
 from mmtool.models import default_plant
-from mmtool.tuning.architectures import closed_loop_matrices, controller_matrices, synthesis_plant
-from mmtool.tuning.export import discretize
+from mmtool.architectures.discrete import discretize
+from mmtool.architectures.registry import get
+from mmtool.tuning.loops import closed_loop_matrices
+from mmtool.tuning.synthesis import synthesis_plant
 from mmtool.tuning.hinfnorm import hinf_norm
 from mmtool.tuning.weightloop import (MANUAL_RECIPE, analyse, bandwidth, design_wco, step_overshoot, tune,
                                       weight_loop)
@@ -49,7 +51,7 @@ def test_analyse_rebuilds_the_norm_independently_and_names_the_binding_channel()
     ws = paper_weights(wco_F=2 * math.pi * 123.0)
     an = analyse(AX, "unified", UNIFIED, ws)
     sp = synthesis_plant(AX, "unified", ws)
-    ref = hinf_norm(sp.close(*controller_matrices("unified", UNIFIED)))
+    ref = hinf_norm(sp.close(*get("unified").matrices(UNIFIED)))
     assert an.gamma == pytest.approx(ref.gamma, rel=1e-9)
     # gamma is the norm of the stacked outputs: between the largest channel and their root-sum-square
     norms = np.array(list(an.channel_norms.values()))
@@ -128,7 +130,7 @@ def test_robust_rb_covers_both_flexure_variants():
 def test_export_blocks_match_the_continuous_controller_below_nyquist_over_10(arch, gains):
     rate = 1000.0
     dc = discretize(arch, gains, rate)
-    Ak, Bk, Ck, Dk = controller_matrices(arch, gains)
+    Ak, Bk, Ck, Dk = get(arch).matrices(gains)
     f = np.linspace(0.1, rate / 20.0, 40)
     for blk in dc.blocks:
         Hd = blk.freqresp(f, rate)
@@ -157,7 +159,7 @@ def test_export_sampled_loop_matches_the_continuous_loop():
     a1 = b["position_micro"].a[1]
     Akd, Bkd = np.array([[-a1]]), np.array([[0.0, 1.0]])
     Ckd, Dkd = np.array([[0.0], [b1 - a1 * b0]]), np.array([[g_M, 0.0], [g_mu, b0]])
-    from mmtool.tuning.architectures import PLANT_INPUTS, _measurement_rows, physical_plant
+    from mmtool.tuning.plant import PLANT_INPUTS, physical_plant
 
     pp = physical_plant(AX)
     n = pp.A.shape[0]
@@ -165,7 +167,7 @@ def test_export_sampled_loop_matches_the_continuous_loop():
     Bw = pp.B[:, [PLANT_INPUTS.index("F_des")]]
     M = scipy.linalg.expm(np.block([[pp.A, Bu, Bw], [np.zeros((3, n + 3))]]) * h)
     Ad, Bud, Bwd = M[:n, :n], M[:n, n:n + 2], M[:n, n + 2:]
-    C2, D2 = _measurement_rows(pp, "unified")
+    C2, D2 = pp.signal_rows(get("unified").measurements)
     D2w = D2[:, [PLANT_INPUTS.index("F_des")]]
     CF, _ = pp.rows(["F"])
     # u[k] = Ck xk[k] + Dk (C2 x[k] + D2w w[k]); x[k+1] = Ad x + Bud u + Bwd w; xk[k+1] = Ak xk + Bk y

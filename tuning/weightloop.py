@@ -35,9 +35,10 @@ from scipy.optimize import brentq
 from ..errors import InfeasibleError, OptionError, UnstableError
 from ..models import AxisPlant, Plant
 from ..progress import report
-from .architectures import (ARCHS, GAIN_KEYS, GAIN_UNITS, check_arch, closed_loop_matrices,
-                            controller_matrices, controller_structure, gain_signs, gains_from_theta,
-                            generalized_plant, plant_variants, synthesis_plant, theta_from_gains)
+from ..architectures.registry import get
+from .loops import closed_loop_matrices
+from .plant import plant_variants
+from .synthesis import T_FILTER_BOUNDS, controller_structure, generalized_plant, synthesis_plant
 from .hinfnorm import freqresp, hinf_norm, spectral_abscissa
 from .weights import WeightSet, paper_weights
 
@@ -247,10 +248,10 @@ def analyse(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: Wei
     """Exact norm per channel, stability and the ``F_des -> F`` bandwidth of a design.
 
     Independent of the optimizer: the closed loop is built from the contract gains
-    with :func:`~mmtool.tuning.architectures.controller_matrices` and this module's LFT.
+    with the architecture's LTI controller (:meth:`~mmtool.architectures.spec.Architecture.matrices`).
     """
     sp = synthesis_plant(axis, arch, weights)
-    Acl, Bcl, Ccl, Dcl = sp.close(*controller_matrices(arch, gains))
+    Acl, Bcl, Ccl, Dcl = sp.close(*get(arch).matrices(gains))
     alpha = spectral_abscissa(Acl)
     full = hinf_norm((Acl, Bcl, Ccl, Dcl))
     norms = {}
@@ -348,7 +349,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     """
     from .structured import hinfstruct
 
-    check_arch(arch)
+    spec = get(arch)
     t0 = time.perf_counter()
     if not (0 < rel_tol < 1):
         raise OptionError(f"rel_tol={rel_tol!r}: must lie in (0, 1), e.g. 0.01")
@@ -358,7 +359,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     # The margin applies to the whole generalized closed loop, weights included: a weight's pole
     # -w_co/K_lf is a fixed closed-loop pole, so w_co must be >= |abscissa_max| K_lf.
     amax = abs(abscissa_max)
-    uses_x = arch != "rb"
+    uses_x = spec.uses_micro
     floor = 1.0001 * amax * weights.F.K_lf
     if uses_x:
         if weights.tie_x:
@@ -475,7 +476,7 @@ def design_wco(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: 
 
     def gam(w: float) -> float:
         sp = synthesis_plant(axis, arch, weights.with_wco(w))
-        A, B, C, D = sp.close(*controller_matrices(arch, gains))
+        A, B, C, D = sp.close(*get(arch).matrices(gains))
         return hinf_norm((A, B, C, D)).gamma if spectral_abscissa(A) < 0 else math.inf
 
     g_lo = gam(lo)
@@ -598,7 +599,7 @@ class TuneResult:
     arch, axis, method : str
         Architecture, axis name, ``"hinf"`` or ``"manual"``.
     gains : dict
-        Contract gains in SI units (:data:`~mmtool.tuning.architectures.GAIN_UNITS`):
+        Contract gains in SI units (:attr:`~mmtool.architectures.spec.Architecture.units`):
         ``c_F*`` [N s/m] (the controller gain is ``1/c``; ``inf`` = zero gain),
         ``k_x``/``k_p`` [1/s], ``c_x``/``k_d`` [-], ``T_filter`` [s].
     signs : dict
@@ -668,7 +669,7 @@ class TuneResult:
             "stable": self.stable,
             "weights": self.weights.to_dict(),
             "method": self.method,
-            "units": {k: GAIN_UNITS[k] for k in self.gains},
+            "units": {k: get(self.arch).units[k] for k in self.gains},
             "signs": dict(self.signs),
             "physical_signs": self.physical_signs,
             "peak_db": an.peak_db,
@@ -722,7 +723,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     wco_x_hz : float or None
         Fix ``w_co,x`` [Hz] instead of tying it to ``w_co,F``.
     export_rate_hz : float or None
-        Also discretize the blocks at this rate [Hz] (:func:`~mmtool.tuning.export.discretize`).
+        Also discretize the blocks at this rate [Hz] (:func:`~mmtool.architectures.discrete.discretize`).
     starts, warm_starts, seed, rel_tol :
         Weight-loop options (:func:`weight_loop`).
     K_hf_F : float or None
@@ -740,7 +741,8 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         Infeasible weights, or no ``w_co,F`` reaches ``gamma < 1``.
     """
     t0 = time.perf_counter()
-    check_arch(arch)
+    spec = get(arch)
+    arch = spec.name
     if method not in METHODS:
         raise OptionError(f"--method: must be one of {', '.join(METHODS)}, got {method!r}")
     if method == "manual" and arch != "lf":
@@ -781,20 +783,18 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         axes = [a for _, a in variants] if robust else [ax]
         wl = weight_loop(axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
                          starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, progress=progress)
-        gains = gains_from_theta(arch, wl.theta)
+        gains = spec.gains_from_values(wl.theta)
         ws_eval = wl.weights
         wl_wco = wl.wco_F
         history = wl.history
         if wl.hit_upper:
             notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "
                          f"the weights do not limit this design")
-        from .architectures import T_FILTER_BOUNDS
-
         T = gains.get("T_filter")
         if T is not None and (abs(T - T_FILTER_BOUNDS[0]) <= 1e-6 * T_FILTER_BOUNDS[0] or T >= T_FILTER_BOUNDS[1] * (1 - 1e-6)):
             notes.append(f"T_filter = {T:.4g} s sits at its bound {T_FILTER_BOUNDS}: the optimizer wants a "
                          f"{'faster' if T < 0.5 else 'slower'} derivative filter")
-        neg = [k for k, v in gain_signs(gains).items() if v == "-"]
+        neg = [k for k, v in spec.signs(gains).items() if v == "-"]
         if neg:
             notes.append("negative gains (allowed: free signs): " + ", ".join(neg)
                          + "; --physical-signs bounds every gain >= 0")
@@ -817,11 +817,11 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     gamma = max([an.gamma] + [r["gamma"] for r in robust_rows])
     export = None
     if export_rate_hz is not None:
-        from .export import discretize
+        from ..architectures.discrete import discretize
 
         export = discretize(arch, gains, export_rate_hz, bandwidth_hz=an.bandwidth_hz)
         notes.extend(export.warnings)
-    return TuneResult(arch=arch, axis=axis, method=method, gains=gains, signs=gain_signs(gains),
+    return TuneResult(arch=arch, axis=axis, method=method, gains=gains, signs=spec.signs(gains),
                       gamma=gamma, wco_F_hz=None if wl_wco is None else wl_wco / _TWO_PI,
                       wco_x_hz=None if wl_wco is None else (ws_eval.x.wco_hz),
                       analysis=an, weights=ws_eval, physical_signs=physical_signs, abscissa_max=abscissa,

@@ -1,0 +1,164 @@
+"""The H-infinity synthesis problem of one axis: the generalized plant and the tunable structure.
+
+Formulation (``docs/tuning.md``): one unit of the reference ``r`` is ``F_ref`` newtons of
+``F_des``; the performance outputs are ``p_F = W_F e_F / F_norm``,
+``p_x = W_x (xp_des - xp) / x_max`` and ``p_v = W_v u_a``.  The tunable structure is the
+architecture's own (:meth:`mmtool.architectures.spec.Architecture.structure`) with the
+tuning's bounds: force gains as ``g = 1/c`` [m/(N s)], time constants log-scaled within
+:data:`T_FILTER_BOUNDS`, signs free unless ``physical_signs``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ..architectures.controller import Controller
+from ..architectures.params import TunableParam
+from ..architectures.registry import get
+from ..architectures.spec import Architecture, GainKey
+from ..models import AxisPlant
+from .plant import PLANT_INPUTS, physical_plant
+from .structured import closed_loop as lft
+
+__all__ = ["SynthesisPlant", "synthesis_plant", "generalized_plant", "T_FILTER_BOUNDS", "controller_structure"]
+
+
+@dataclass(frozen=True)
+class SynthesisPlant:
+    """Generalized plant ``[r; u] -> [z; y]`` for the H-infinity tuning (DESIGN.md section 4).
+
+    ``r`` [-]: one unit is ``F_ref`` newtons of ``F_des`` (``xp_des = 0``).
+    ``z = [p_F, p_x, p_v]`` (rb: ``[p_F]``), ``y`` and ``u`` as :data:`MEASUREMENTS` /
+    :attr:`~mmtool.architectures.spec.Architecture.measurements` /
+    :attr:`~mmtool.architectures.spec.Architecture.commands` of the architecture.  ``D22 = 0``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    nw: int
+    nu: int
+    nz: int
+    ny: int
+    arch: str
+    z_names: tuple[str, ...]
+
+    def ss(self):
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D)
+
+    def close(self, Ak, Bk, Ck, Dk) -> tuple[np.ndarray, ...]:
+        """Closed loop ``r -> z`` with the controller (A, B, C, D)."""
+        nw, nz = self.nw, self.nz
+        parts = {"A": self.A, "B1": self.B[:, :nw], "B2": self.B[:, nw:], "C1": self.C[:nz],
+                 "C2": self.C[nz:], "D11": self.D[:nz, :nw], "D12": self.D[:nz, nw:],
+                 "D21": self.D[nz:, :nw], "D22": self.D[nz:, nw:]}
+        return lft(parts, (Ak, Bk, Ck, Dk))
+
+
+def synthesis_plant(axis: AxisPlant, arch: str | Architecture, weights) -> SynthesisPlant:
+    """The generalized plant of ``arch`` with :class:`~mmtool.tuning.weights.WeightSet` ``weights``.
+
+    ``p_F = W_F e_F / F_norm``, ``p_x = W_x (xp_des - xp) / x_max``, ``p_v = W_v u_a``
+    (an architecture that holds the micro, like rb: ``p_F`` only), ``F_des = F_ref r``.
+    """
+    spec = get(arch)
+    pp = physical_plant(axis, micro=spec.uses_micro)
+    n = pp.A.shape[0]
+    ucols = [PLANT_INPUTS.index(u) for u in spec.commands]
+    nu = len(ucols)
+    fcol = PLANT_INPUTS.index("F_des")
+    # physical signals as functions of [x; r; u]
+    def sig(name):
+        C, D = pp.rows([name])
+        return C, np.hstack([D[:, [fcol]] * weights.F_ref, D[:, ucols]])
+
+    CeF, DeF = sig("e_F")
+    Cxe, Dxe = sig("x_err")
+    blocks = [("p_F", weights.F, 1.0 / weights.F_norm, CeF, DeF)]
+    if spec.uses_micro:
+        blocks.append(("p_x", weights.x, 1.0 / weights.x_max, Cxe, Dxe))
+    nwst = len(blocks)
+    N = n + nwst
+    A = np.zeros((N, N))
+    A[:n, :n] = pp.A
+    Bfull = np.zeros((N, 1 + nu))
+    Bfull[:n, 1:] = pp.B[:, ucols]
+    Bfull[:n, 0] = pp.B[:, fcol] * weights.F_ref
+    Cz, Dz = [], []
+    for j, (_, W, scale, Cs, Ds) in enumerate(blocks):
+        Aw, Bw, Cw, Dw = W.ss()
+        i = n + j
+        A[i, i] = Aw[0, 0]
+        A[i, :n] += Bw[0, 0] * scale * Cs[0]
+        Bfull[i] += Bw[0, 0] * scale * Ds[0]
+        row = np.zeros(N)
+        row[:n] = Dw[0, 0] * scale * Cs[0]
+        row[i] = Cw[0, 0]
+        Cz.append(row)
+        Dz.append(Dw[0, 0] * scale * Ds[0])
+    names = [b[0] for b in blocks]
+    if spec.uses_micro:
+        Cua, Dua = sig("u_a")
+        Cz.append(np.hstack([weights.v * Cua[0], np.zeros(nwst)]))
+        Dz.append(weights.v * Dua[0])
+        names.append("p_v")
+    C2, D2 = pp.signal_rows(spec.measurements)
+    Cy = np.hstack([C2, np.zeros((C2.shape[0], nwst))])
+    Dy = np.hstack([D2[:, [fcol]] * weights.F_ref, np.zeros((C2.shape[0], nu))])
+    C = np.vstack([np.array(Cz), Cy])
+    D = np.vstack([np.array(Dz), Dy])
+    return SynthesisPlant(A=A, B=Bfull, C=C, D=D, nw=1, nu=nu, nz=len(names), ny=C2.shape[0],
+                          arch=spec.name, z_names=tuple(names))
+
+
+def generalized_plant(axis: AxisPlant, arch: str | Architecture, weights):
+    """:func:`synthesis_plant` as a :class:`mmtool.tuning.structured.GeneralizedPlant`."""
+    import control
+
+    from .structured import GeneralizedPlant
+
+    sp = synthesis_plant(axis, arch, weights)
+    return GeneralizedPlant(P=control.ss(sp.A, sp.B, sp.C, sp.D), nw=sp.nw, nu=sp.nu)
+
+
+#: Bounds of T_filter [s] in the H-infinity tuning (1 ms: the PDT1 pole stays below 160 Hz,
+#: well inside the Nyquist band of a 1 kHz real-time target; see docs/tuning.md).
+T_FILTER_BOUNDS = (1e-3, 1.0)
+
+
+def controller_structure(arch: str | Architecture, *, physical_signs: bool = False,
+                         init: Mapping[str, float] | None = None, T_filter_fixed: bool = False) -> Controller:
+    """The tunable controller of ``arch`` (:meth:`~mmtool.architectures.spec.Architecture.structure`).
+
+    Parameters
+    ----------
+    arch : str or Architecture
+        Architecture name or specification.
+    physical_signs : bool
+        Bound every gain ``>= 0`` (dampers, centring springs); otherwise the signs are free.
+    init : mapping, optional
+        Start values by tuned-parameter name (``g_F`` [m/(N s)], ``k_x`` [1/s], ``T_filter``
+        [s], ...); default the specification's ``init``.
+    T_filter_fixed : bool
+        Keep every time constant at its start value.
+    """
+    spec = get(arch)
+    init = dict(init or {})
+    lo = 0.0 if physical_signs else -math.inf
+
+    def param(k: GainKey) -> TunableParam:
+        v = float(init.get(k.param, k.init))
+        if k.kind == "time":
+            v = min(max(v, T_FILTER_BOUNDS[0]), T_FILTER_BOUNDS[1])
+            return TunableParam(k.param, v, lower=T_FILTER_BOUNDS[0], upper=T_FILTER_BOUNDS[1], log=True,
+                                fixed=T_filter_fixed)
+        return TunableParam(k.param, max(v, 0.0) if physical_signs else v, lower=lo)
+
+    return spec.structure(param)
