@@ -234,7 +234,7 @@ def _render_ident(result: Any, what: str, notes: list[str]) -> None:
 def _load_experiments(files: list[Path], *, input: str, output: str, time: Optional[str],
                       rate: Optional[float], resample: bool) -> tuple[list[Any], list[dict], list[str]]:
     from .io import load_signals
-    from .sysid.srivc import Experiment
+    from .sysid.experiment import Experiment
 
     exps, data, notes = [], [], []
     for f in files:

@@ -315,8 +315,8 @@ def bandwidth_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
         ``progress(stage, done, total)``.
     """
     from ..sysid.excitation import chirp_phase
+    from ..sysid.experiment import Experiment
     from ..sysid.frf import frf
-    from ..sysid.srivc import Experiment
 
     g = check_gains(arch, gains)
     seeds = _seeds(seed, runs)

@@ -134,7 +134,7 @@ def identification_traces(identify: Any) -> tuple[dict[str, list[IdentTrace]], l
         Recordings that could not be read.
     """
     from ..io import load_signals
-    from ..sysid.srivc import Experiment
+    from ..sysid.experiment import Experiment
 
     d = as_dict(identify) or {}
     manifest = d.get("manifest")

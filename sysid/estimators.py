@@ -55,7 +55,9 @@ from ..models import Environment, Flexure, LowPass2
 from ..progress import Progress, report
 from .metrics import FitMetrics, combine, fit_metrics
 from .simulate import lsim_ct
-from .srivc import Experiment, LinearConstraint, srivc
+from .constraint import LinearConstraint
+from .experiment import Experiment
+from .srivc import srivc
 
 __all__ = [
     "Parameter",
@@ -523,7 +525,7 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         Intersample behaviour of the input (zoh for a held command).
     offset : {"estimate", "estimate+drift", "remove", "none"}
         Output offsets per experiment: estimated jointly (plus a linear drift), sample means
-        of ``u`` and ``y`` removed beforehand, or assumed 0 (see :mod:`mmtool.sysid.srivc`).
+        of ``u`` and ``y`` removed beforehand, or assumed 0 (see :mod:`mmtool.sysid.offsets`).
     max_iter : int
         Maximum SRIVC iterations.
     progress : callable, optional

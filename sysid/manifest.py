@@ -391,7 +391,7 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float)
     """Identify one dataset (runs in a worker process with jobs > 1)."""
     from ..io import load_signals, load_table
     from .estimators import identify_flexure, identify_lowpass2, identify_stiffness
-    from .srivc import Experiment
+    from .experiment import Experiment
 
     if spec.model == "stiffness":
         cols = [spec.force, spec.position]

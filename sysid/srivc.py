@@ -24,51 +24,18 @@ model of multiple input systems", Control Eng. Practice 15; Garnier & Wang (eds.
    parameter change is below ``tol``.  An unstable ``A_hat`` is stabilised by reflecting its
    right-half-plane roots before it is used as a filter.
 
-How the sampled signals are filtered (the intersample question)
------------------------------------------------------------------
-Every filter ``s^k/A_hat(s)`` is discretised exactly under the chosen intersample assumption
-(:func:`mmtool.sysid.simulate.discretize_ss`) and applied with :func:`scipy.signal.lfilter`
-(O(N) per regressor).  The *output* ``y`` is a sampled continuous signal whose intersample
-behaviour is unknown; mmtool filters it with the **same** discrete filters as the input.
-This is a deliberate choice, not an approximation of convenience: discretisation is linear,
-so ``sum_i a_i [s^(n-i)/A_hat]_d = [A/A_hat]_d``, which is the identity when ``A_hat = A``.
-Hence for data obeying ``y = [B/A]_d u`` (exact sampled response to a held / piecewise-linear
-input) the true parameters are an exact fixed point of the iteration, noise-free data are
-recovered to round-off, and with noise the estimator stays consistent (the setting analysed
-by Pan, González, Welsh & Rojas, "Consistency analysis of the simplified refined instrumental
-variable method for continuous-time systems", Automatica, 2020).  The price is that the
-intersample assumption matters: fitting zoh data with foh (or vice versa) biases the
-estimate at low sample rates.  The LS-SVF *start*, which has no exact fixed point anyway,
-interpolates ``y`` linearly (foh), the better approximation of a smooth signal.
-
-Orders >= 3 with distinct poles are filtered in parallel (modal) form, orders 1-2 and
-repeated poles in direct form (see :mod:`mmtool.sysid.simulate`).
-
 Stopping rule: ``converged=True`` when the relative change of the frequency-normalised
 parameters (``s = w s~``, ``w`` the SVF pole, i.e. the data bandwidth) falls below ``tol``, or when it is below the
 round-off floor ``max(1e-8, eps cond)`` (``cond`` of the scaled normal equations) and has
 stopped decreasing for three iterations (the message says so and names the floor).
 Otherwise ``converged=False`` after ``max_iter`` iterations, with a message.
 
-Offsets (per experiment)
-------------------------
-``"estimate"``
-    a constant ``c_e`` per experiment is a regressor (value ``1``; exact at the fixed point
-    since ``[A/A]_d c = c``); its value and standard deviation are reported.  The iterations
-    subtract the current offset from ``y`` and estimate its increment, so the error of the
-    regressor away from the fixed point is second order.  The LS-SVF start uses the exact
-    nuisance regressors ``[s^k/(s+lambda)^n]_d step``, ``k = 0..n``.  Reported offsets are the
-    least-squares offsets of ``y - x_hat`` given the final model.
-``"estimate+drift"``
-    as ``"estimate"`` plus a linear drift ``r_e t`` (``t`` from the start of the experiment).
-``"remove"``
-    the sample means of ``u`` and ``y`` are subtracted per experiment before fitting
-    (detrend); exact only for data recorded around a steady state.  Reported offsets are the
-    output means.
-``"none"``
-    no offset.
-
-An estimated offset is a separate parameter, so it never biases the gain.
+How the sampled signals are filtered (the exact discretisation, and why ``y`` is filtered
+with the input's intersample assumption) is explained in :mod:`mmtool.sysid.prefilter`; the
+four offset treatments (``offset=``) in :mod:`mmtool.sysid.offsets`.  The data come as
+:class:`~mmtool.sysid.experiment.Experiment` objects, constraints as
+:class:`~mmtool.sysid.constraint.LinearConstraint`, the result is a
+:class:`~mmtool.sysid.srivc_result.SrivcResult`.
 
 Covariance
 ----------
@@ -81,276 +48,21 @@ optimal-IV covariance for white output noise; with coloured noise it is optimist
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
 from ..errors import ConvergenceError, DataError, OptionError
 from ..progress import report
-from .simulate import apply_bank, check_intersample, discretize_ss, lsim_ct
+from .constraint import LinearConstraint, _constraint_basis
+from .experiment import Experiment, _fingerprint
+from .normal_equations import _accumulate, _blocks, _solve
+from .offsets import _check_offset, _nuisance_fit, _Prepared, _remove_note
+from .prefilter import _filter_bank, _rms_frequency, _stabilize
+from .simulate import apply_bank, check_intersample, lsim_ct
+from .srivc_result import SrivcResult
 
-__all__ = ["Experiment", "LinearConstraint", "SrivcResult", "srivc", "ls_svf", "OFFSET_MODES"]
-
-#: Valid offset treatments.
-OFFSET_MODES = ("estimate", "estimate+drift", "remove", "none")
-
-# reciprocal condition number (of the column-scaled normal matrix) below which it is singular
-_RCOND_MIN = 1e-13
-
-
-# ----------------------------------------------------------------------------- data classes
-def _as_signal(x, what: str, name: str) -> np.ndarray:
-    where = f"{name}: " if name else ""
-    if np.iscomplexobj(x):  # np.array(..., dtype=float) would drop the imaginary part silently
-        raise DataError(f"{where}{what} is complex; give real samples (e.g. the real part or the "
-                        f"magnitude, chosen explicitly)")
-    try:
-        a = np.array(x, dtype=float, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise DataError(f"{where}{what} must be numeric samples, got {type(x).__name__} ({exc}); "
-                        f"pass a 1-D array of floats") from None
-    if a.ndim != 1:
-        raise DataError(f"{where}{what} must be 1-D (one signal), got shape {a.shape}; "
-                        f"pass one column")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        raise DataError(f"{where}{what} has {bad.size} non-finite samples (first at index {bad[0]}: "
-                        f"{a[bad[0]]}); remove or repair them before identification")
-    a.setflags(write=False)
-    return a
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """One recorded experiment, uniformly sampled.
-
-    Parameters
-    ----------
-    u : array_like, shape (N,)
-        Input samples (any unit; the model gain carries unit output / unit input).
-    y : array_like, shape (N,)
-        Output samples.
-    dt : float
-        Sample period [s], > 0.
-    name : str
-        Shown in error messages, e.g. ``"run1.csv (input 'u', output 'v')"``.
-
-    The arrays are copied (read-only), so a fit never sees later changes to the caller's data.
-    """
-
-    u: np.ndarray
-    y: np.ndarray
-    dt: float
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        name = str(self.name)
-        u = _as_signal(self.u, "input u", name)
-        y = _as_signal(self.y, "output y", name)
-        where = f"{name}: " if name else ""
-        if u.shape != y.shape:
-            raise DataError(f"{where}input u has {u.shape[0]} samples but output y has {y.shape[0]}; "
-                            f"both must have the same length")
-        dt = self.dt
-        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)) \
-                or not math.isfinite(float(dt)) or float(dt) <= 0:
-            raise DataError(f"{where}sample period dt must be a finite number > 0 s, got {dt!r}")
-        object.__setattr__(self, "u", u)
-        object.__setattr__(self, "y", y)
-        object.__setattr__(self, "dt", float(dt))
-        object.__setattr__(self, "name", name)
-
-    @property
-    def n_samples(self) -> int:
-        """Number of samples N."""
-        return int(self.u.shape[0])
-
-    @property
-    def label(self) -> str:
-        """``name`` or a placeholder for messages."""
-        return self.name or "experiment"
-
-
-@dataclass(frozen=True)
-class LinearConstraint:
-    """Linear equality constraints ``A @ theta = b`` on ``theta = [a_1..a_n, b_0..b_m]``.
-
-    Parameters
-    ----------
-    A : array_like, shape (q, n + m + 1)
-    b : array_like, shape (q,)
-
-    Example: the flexure ``(c s + k)/(m s^2 + c s + k + k_env)`` normalised has
-    ``a_1 = c/m = b_0``, i.e. ``LinearConstraint(A=[[1, 0, -1, 0]], b=[0])`` for ``n=2, m=1``.
-    """
-
-    A: np.ndarray
-    b: np.ndarray
-
-    def __post_init__(self) -> None:
-        A = np.atleast_2d(np.array(self.A, dtype=float))
-        b = np.atleast_1d(np.array(self.b, dtype=float)).reshape(-1)
-        if A.ndim != 2 or A.shape[0] != b.shape[0]:
-            raise OptionError(f"constraint: A must be (q, n+m+1) and b (q,), got A {A.shape} and b "
-                              f"{b.shape}; one row of A per entry of b")
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
-            raise OptionError("constraint: A and b must be finite; fix the constraint")
-        A.setflags(write=False)
-        b.setflags(write=False)
-        object.__setattr__(self, "A", A)
-        object.__setattr__(self, "b", b)
-
-    def to_dict(self) -> dict:
-        """JSON-ready form."""
-        return {"A": self.A.tolist(), "b": self.b.tolist()}
-
-
-def _fingerprint(e: Experiment) -> tuple:
-    return (e.n_samples, e.dt, float(e.u.sum()), float(e.y.sum()),
-            float(e.y[0]) if e.n_samples else 0.0, float(e.y[-1]) if e.n_samples else 0.0)
-
-
-@dataclass(frozen=True)
-class SrivcResult:
-    """Result of :func:`srivc` (or :func:`ls_svf`).
-
-    Attributes
-    ----------
-    num, den : numpy.ndarray
-        ``B(s)`` and monic ``A(s)``, descending powers of ``s``.
-    theta : numpy.ndarray
-        ``[a_1..a_n, b_0..b_m]``.
-    cov : numpy.ndarray
-        Covariance of ``theta`` (``(n+m+1)`` square; constrained directions have zero variance).
-    sigma2 : float
-        Residual variance of the simulation error [output unit^2].
-    offsets : tuple of float
-        Output offset per experiment (estimated, or the removed mean, or 0).
-    iterations : int
-        SRIVC iterations done (0 for the LS-SVF start alone).
-    converged : bool
-    message : str
-    loss : float
-        Final mean squared simulation error over all samples [output unit^2].
-    n_samples : int
-        Total number of samples over all experiments.
-    offset_std : tuple of float
-        Standard deviation of each estimated offset (0 when not estimated).
-    drifts, drift_std : tuple of float
-        Linear drift per experiment [output unit/s] and its std (only ``"estimate+drift"``).
-    input_means : tuple of float
-        Removed input means (``"remove"``), else 0.
-    intersample, offset, method : str
-        Options used; ``method`` is ``"srivc"`` or ``"ls-svf"``.
-    lambda_svf : float
-        SVF pole of the start [rad/s].
-    condition : float
-        Condition number of the column-scaled normal equations of the last iteration; the
-        round-off limit on the relative accuracy of ``theta`` is about ``eps * condition``.
-    n, m : int
-        Orders.
-    """
-
-    num: np.ndarray
-    den: np.ndarray
-    theta: np.ndarray
-    cov: np.ndarray
-    sigma2: float
-    offsets: tuple[float, ...]
-    iterations: int
-    converged: bool
-    message: str
-    loss: float
-    n_samples: int
-    offset_std: tuple[float, ...] = ()
-    drifts: tuple[float, ...] = ()
-    drift_std: tuple[float, ...] = ()
-    input_means: tuple[float, ...] = ()
-    intersample: str = "zoh"
-    offset: str = "estimate"
-    method: str = "srivc"
-    lambda_svf: float = float("nan")
-    n: int = 0
-    m: int = 0
-    condition: float = float("nan")
-    _fingerprints: tuple = field(default=(), repr=False, compare=False)
-
-    @property
-    def std(self) -> np.ndarray:
-        """Standard deviation of ``theta``."""
-        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
-
-    @property
-    def stable(self) -> bool:
-        """True if every root of ``den`` has a negative real part."""
-        return bool(np.all(np.roots(self.den).real < 0))
-
-    def tf(self):
-        """The model as a :class:`control.TransferFunction`."""
-        import control
-
-        return control.tf(self.num, self.den)
-
-    def _index_of(self, exp: Experiment) -> int | None:
-        fp = _fingerprint(exp)
-        for i, f in enumerate(self._fingerprints):
-            if f == fp:
-                return i
-        return None
-
-    def simulate(self, exp: Experiment, *, index: int | None = None) -> np.ndarray:
-        """Simulated output for ``exp`` (zero initial state), including its offset.
-
-        Parameters
-        ----------
-        exp : Experiment
-            A fitted experiment (recognised by its samples) or a new one.
-        index : int, optional
-            Use the offset (and drift) of fitted experiment ``index``.
-
-        For a new experiment the offset follows the fit's ``offset`` mode: ``"none"`` adds
-        nothing, ``"remove"`` uses the new experiment's own means, ``"estimate"`` /
-        ``"estimate+drift"`` fit the offset (drift) of the new data by least squares given
-        the model (documented choice for validation data).
-        """
-        if not isinstance(exp, Experiment):
-            raise DataError(f"simulate: expected an Experiment, got {type(exp).__name__}")
-        if index is not None:
-            if not (0 <= int(index) < len(self.offsets)):
-                raise OptionError(f"simulate: index must be in 0..{len(self.offsets) - 1}, got {index!r}")
-            i = int(index)
-        else:
-            i = self._index_of(exp)
-        t = np.arange(exp.n_samples) * exp.dt
-        if i is not None:
-            ubar = self.input_means[i] if self.input_means else 0.0
-            x = lsim_ct(self.num, self.den, exp.u - ubar, exp.dt, intersample=self.intersample)
-            x = x + self.offsets[i]
-            if self.drifts:
-                x = x + self.drifts[i] * t
-            return x
-        if self.offset == "remove":
-            x = lsim_ct(self.num, self.den, exp.u - exp.u.mean(), exp.dt, intersample=self.intersample)
-            return x + exp.y.mean()
-        x = lsim_ct(self.num, self.den, exp.u, exp.dt, intersample=self.intersample)
-        if self.offset == "none":
-            return x
-        c0, c1 = _line_fit(exp.y - x, t, drift=self.offset == "estimate+drift")
-        return x + c0 + c1 * t
-
-    def to_dict(self) -> dict:
-        """JSON-ready summary."""
-        return {
-            "method": self.method, "n": self.n, "m": self.m,
-            "num": self.num.tolist(), "den": self.den.tolist(),
-            "theta": self.theta.tolist(), "std": self.std.tolist(), "cov": self.cov.tolist(),
-            "sigma2": self.sigma2, "offsets": list(self.offsets), "offset_std": list(self.offset_std),
-            "drifts": list(self.drifts), "drift_std": list(self.drift_std),
-            "iterations": self.iterations, "converged": self.converged, "message": self.message,
-            "loss": self.loss, "n_samples": self.n_samples, "intersample": self.intersample,
-            "offset": self.offset, "lambda_svf": self.lambda_svf, "condition": self.condition,
-        }
+__all__ = ["srivc", "ls_svf"]
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -365,13 +77,6 @@ def _check_order(n, m) -> tuple[int, int]:
         raise OptionError(f"m: numerator order must satisfy 0 <= m <= n = {n}, got {m}; "
                           f"a CT model must be proper")
     return n, m
-
-
-def _check_offset(offset) -> str:
-    if not isinstance(offset, str) or offset not in OFFSET_MODES:
-        raise OptionError(f"offset: expected one of {', '.join(repr(o) for o in OFFSET_MODES)}, "
-                          f"got {offset!r}")
-    return offset
 
 
 def _experiments(data) -> list[Experiment]:
@@ -389,212 +94,11 @@ def _experiments(data) -> list[Experiment]:
     return exps
 
 
-def _companion(den: np.ndarray):
-    """Controllable canonical form of ``1/den``: states [z, z', .., z^(n-1)]."""
-    n = den.size - 1
-    A = np.zeros((n, n))
-    A[:-1, 1:] = np.eye(n - 1)
-    A[-1, :] = -den[:0:-1]
-    B = np.zeros((n, 1))
-    B[-1, 0] = 1.0
-    return A, B
-
-
-def _filter_bank(den: np.ndarray, dt: float, intersample: str):
-    """Discrete filters of ``s^k / den(s)``, ``k = 0..n`` (den monic)."""
-    n = den.size - 1
-    A, B = _companion(den)
-    C = np.zeros((n + 1, n))
-    C[:n, :] = np.eye(n)
-    C[n, :] = -den[:0:-1]
-    D = np.zeros(n + 1)
-    D[n] = 1.0
-    return discretize_ss(A, B, C, D, dt, intersample)
-
-
-def _stabilize(den: np.ndarray, t_max: float) -> tuple[np.ndarray, bool]:
-    """Reflect the unstable roots of the monic ``den`` into the left half plane (``s -> -conj(s)``).
-
-    Only roots that grow by more than 10 % over the longest record (``Re > 0.1 / t_max``) are
-    reflected: a filter over a finite record does not need more, and an integrator (a root at
-    the origin within round-off) must stay where it is for the fixed point to stay exact.
-    """
-    r = np.roots(den)
-    bad = r.real > 0.1 / t_max
-    if not np.any(bad):
-        return den, False
-    r = np.where(bad, -r.real + 1j * r.imag, r)
-    return np.real(np.poly(r)), True
-
-
-def _rms_frequency(ys: Sequence[np.ndarray], us: Sequence[np.ndarray],
-                   exps: Sequence[Experiment]) -> float:
-    """SVF pole from the data bandwidth [rad/s]: the larger of the rms frequencies of ``y`` and
-    ``u`` (median over experiments).
-
-    ``w_rms(x) = sqrt(mean((dx/dt)^2) / var(x))`` with first differences.  The output alone
-    underestimates the band when the input carries much low-frequency power through a large
-    DC gain; the input band is where the data inform the model.  Clipped to
-    ``[20 pi / T_max, 0.5 pi / dt_min]``.  Noise raises it, which is harmless for a start.
-    """
-    def wrms(x0: np.ndarray, dt: float) -> float | None:
-        x = x0 - x0.mean()
-        vx = float(np.dot(x, x))
-        if vx <= 0 or x.size < 3:
-            return None
-        dx = np.diff(x0) / dt
-        return math.sqrt(float(np.dot(dx, dx)) / (x.size - 1) / (vx / x.size))
-
-    w = []
-    for y0, u0, e in zip(ys, us, exps):
-        cand = [v for v in (wrms(y0, e.dt), wrms(u0, e.dt)) if v is not None]
-        if cand:
-            w.append(max(cand))
-    if not w:
-        return float("nan")
-    lam = float(np.median(w))
-    dtmin = min(e.dt for e in exps)
-    tmax = max(e.n_samples * e.dt for e in exps)
-    return float(np.clip(lam, 20 * math.pi / tmax, 0.5 * math.pi / dtmin))
-
-
 def _freq_scale(theta: np.ndarray, n: int, m: int, ws: float) -> np.ndarray:
     """Frequency-normalised parameters (``s = ws s~``) for scale-free change measures."""
     a = theta[:n] / ws ** np.arange(1, n + 1)
     b = theta[n:] / ws ** (n - m + np.arange(m + 1))
     return np.concatenate([a, b])
-
-
-class _Prepared:
-    """Experiment data after the offset treatment, with nuisance bookkeeping."""
-
-    def __init__(self, exps: list[Experiment], offset: str):
-        self.exps = exps
-        self.offset = offset
-        self.u, self.y, self.t = [], [], []
-        self.umean, self.ymean = [], []
-        for e in exps:
-            t = np.arange(e.n_samples) * e.dt
-            if offset == "remove":
-                ub, yb = float(e.u.mean()), float(e.y.mean())
-                self.u.append(e.u - ub)
-                self.y.append(e.y - yb)
-            else:
-                ub = yb = 0.0
-                self.u.append(e.u)
-                self.y.append(e.y)
-            self.umean.append(ub)
-            self.ymean.append(yb)
-            self.t.append(t)
-        self.k_off = {"estimate": 1, "estimate+drift": 2}.get(offset, 0)
-        self.N = sum(e.n_samples for e in exps)
-        self.t_max = max(e.n_samples * e.dt for e in exps)
-
-
-def _constraint_basis(constraint: LinearConstraint | None, p: int, P: int, where: str):
-    """``(Afull, bfull)`` on psi = [theta; nuisance] (None without constraints)."""
-    if constraint is None:
-        return None
-    if constraint.A.shape[1] != p:
-        raise OptionError(f"constraint: A must have n+m+1 = {p} columns (theta = [a_1..a_n, b_0..b_m]), "
-                          f"got {constraint.A.shape[1]}")
-    sv = np.linalg.svd(constraint.A, compute_uv=False)
-    rank = int(np.sum(sv > sv[0] * 1e-12)) if sv.size and sv[0] > 0 else 0
-    if rank < constraint.A.shape[0]:
-        raise OptionError(f"constraint: the {constraint.A.shape[0]} rows of A are linearly dependent "
-                          f"(rank {rank}); drop redundant rows")
-    if rank >= p:
-        raise OptionError(f"constraint: {rank} independent constraints fix all {p} parameters; "
-                          f"nothing is left to identify")
-    Af = np.zeros((constraint.A.shape[0], P))
-    Af[:, :p] = constraint.A
-    return Af, constraint.b.copy()
-
-
-def _solve(R, r, Pm, cons, scale, *, what: str, names: str, hint: str, exc):
-    """Solve the (constrained) IV normal equations in column-scaled coordinates.
-
-    Returns ``(psi, cov_unit, rcond)`` with ``cov_unit = Z (Z^T Pm Z)^-1 Z^T`` (multiply by
-    sigma2) and ``rcond`` the reciprocal condition number of the scaled reduced matrix.
-    """
-    S = 1.0 / scale
-    Rs = R * S[:, None] * S[None, :]
-    rs = r * S
-    Ps = Pm * S[:, None] * S[None, :]
-    P = R.shape[0]
-    if cons is None:
-        Z = np.eye(P)
-        psi_p = np.zeros(P)
-    else:
-        Af, bf = cons
-        As = Af * S[None, :]  # constraint on scaled parameters psi_s = psi * scale
-        U, sv, Vt = np.linalg.svd(As)
-        q = As.shape[0]
-        Z = Vt[q:].T
-        psi_p = Vt[:q].T @ ((U.T @ bf) / sv[:q])
-    M = Z.T @ Rs @ Z
-    rhs = Z.T @ (rs - Rs @ psi_p)
-    if not np.all(np.isfinite(M)) or not np.all(np.isfinite(rhs)):
-        raise exc(f"{names}: {what} normal equations contain non-finite values; {hint}")
-    sv = np.linalg.svd(M, compute_uv=False)
-    rcond = sv[-1] / sv[0] if sv[0] > 0 else 0.0
-    if rcond < _RCOND_MIN:
-        raise exc(f"{names}: {what} normal equations are singular (reciprocal condition {rcond:.1e} "
-                  f"< {_RCOND_MIN:.0e}); {hint}")
-    eta = np.linalg.solve(M, rhs)
-    psi_s = psi_p + Z @ eta
-    G = Z.T @ Ps @ Z
-    try:
-        cov_s = Z @ np.linalg.solve(G, Z.T)
-    except np.linalg.LinAlgError:
-        cov_s = np.full((P, P), np.nan)
-    return psi_s * S, cov_s * S[:, None] * S[None, :], rcond
-
-
-def _accumulate(blocks, p: int, k_off: int, n_exp: int):
-    """Sum per-experiment ``(R_e, r_e, P_e, ss_e)`` into global matrices (psi = [theta; nuisance])."""
-    P = p + k_off * n_exp
-    R = np.zeros((P, P))
-    r = np.zeros(P)
-    Pm = np.zeros((P, P))
-    sq = np.zeros(P)
-    for e, (Re, re, Pe, se) in enumerate(blocks):
-        idx = np.r_[np.arange(p), p + k_off * e + np.arange(k_off)].astype(int)
-        R[np.ix_(idx, idx)] += Re
-        r[idx] += re
-        Pm[np.ix_(idx, idx)] += Pe
-        sq[idx] += se
-    return R, r, Pm, sq
-
-
-def _blocks(zcols: list, pcols: list, target: np.ndarray, n_samples: int):
-    """``(Z^T Phi, Z^T target, Z^T Z, diag Z^T Z)`` of one experiment.
-
-    Inner products of the distinct columns, each computed once (symmetric cache) with
-    ``np.dot`` on the existing arrays: no (k, N) stacking copy.  ``None`` is the constant 1.
-    """
-    cache: dict[tuple[int, int], float] = {}
-
-    def ip(a, b) -> float:
-        ka, kb = id(a), id(b)
-        key = (ka, kb) if ka <= kb else (kb, ka)
-        v = cache.get(key)
-        if v is None:
-            if a is None and b is None:
-                v = float(n_samples)
-            elif a is None:
-                v = float(b.sum())
-            elif b is None:
-                v = float(a.sum())
-            else:
-                v = float(np.dot(a, b))
-            cache[key] = v
-        return v
-
-    R = np.array([[ip(a, b) for b in pcols] for a in zcols])
-    r = np.array([ip(a, target) for a in zcols])
-    Pm = np.array([[ip(a, b) for b in zcols] for a in zcols])
-    return R, r, Pm, np.diag(Pm).copy()
 
 
 def _stability_note(den: np.ndarray, w_data: float) -> str:
@@ -607,22 +111,6 @@ def _stability_note(den: np.ndarray, w_data: float) -> str:
         return (f"; the estimate has a pole at {worst.real:.2g} rad/s, i.e. on the imaginary axis "
                 f"within round-off (an integrator or an undamped mode)")
     return f"; the estimated denominator is unstable (pole with real part {worst.real:.3g} rad/s)"
-
-
-def _remove_note(prep: "_Prepared") -> str:
-    """Message part warning that mean removal biases the gain for a nonzero-mean input."""
-    if prep.offset != "remove":
-        return ""
-    bad = []
-    for e, exp in enumerate(prep.exps):
-        su = float(np.std(exp.u))
-        if su > 0 and abs(prep.umean[e]) > 0.05 * su:
-            bad.append(f"{exp.label}: mean {prep.umean[e]:.3g} = {abs(prep.umean[e]) / su:.2f} std")
-    if not bad:
-        return ""
-    return ("; offset='remove' subtracted a nonzero input mean (" + "; ".join(bad[:3])
-            + (" ..." if len(bad) > 3 else "") + "), which biases the gain unless the record "
-            "starts in steady state; prefer offset='estimate'")
 
 
 def _names(exps) -> str:
@@ -737,34 +225,6 @@ def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample:
         zcols = [-xf[k] for k in range(n - 1, -1, -1)] + ucols + extra
         blocks.append(_blocks(zcols, pcols, yf[n], exp.n_samples))
     return blocks, xhat_all, not np.array_equal(fden, den)
-
-
-def _line_fit(r: np.ndarray, t: np.ndarray, *, drift: bool) -> tuple[float, float]:
-    """Least-squares ``r ~ c0 + c1 t`` (``c1 = 0`` without drift), in closed form."""
-    if not drift:
-        return float(r.mean()), 0.0
-    tm = float(t.mean())
-    tc = t - tm
-    stt = float(np.dot(tc, tc))
-    c1 = float(np.dot(tc, r)) / stt if stt > 0 else 0.0
-    return float(r.mean()) - c1 * tm, c1
-
-
-def _nuisance_fit(prep: _Prepared, xhat_all):
-    """Offsets (drifts) given the model by least squares per experiment, and residual SS."""
-    offs, drs, ss = [], [], 0.0
-    for e in range(len(prep.exps)):
-        res = prep.y[e] - xhat_all[e]
-        if prep.k_off == 0:
-            offs.append(0.0)
-            drs.append(0.0)
-        else:
-            c0, c1 = _line_fit(res, prep.t[e], drift=prep.k_off == 2)
-            res = res - c0 - c1 * prep.t[e] if c1 else res - c0
-            offs.append(c0)
-            drs.append(c1)
-        ss += float(np.dot(res, res))
-    return offs, drs, ss
 
 
 def _validate_common(data, n, m, intersample, offset, constraint, lambda_svf):
@@ -889,12 +349,12 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     n, m : int, keyword-only
         Orders of ``A`` (monic, degree n >= 1) and ``B`` (degree m, 0 <= m <= n).
     intersample : {"zoh", "foh"}
-        Input behaviour between samples (see module docstring; it also fixes how ``y`` is
-        filtered).
+        Input behaviour between samples (it also fixes how ``y`` is filtered, see
+        :mod:`mmtool.sysid.prefilter`).
     constraint : LinearConstraint, optional
         ``A @ theta = b`` on ``theta = [a_1..a_n, b_0..b_m]``, imposed exactly (null space).
     offset : {"estimate", "estimate+drift", "remove", "none"}
-        Offset treatment per experiment (module docstring).
+        Offset treatment per experiment (:mod:`mmtool.sysid.offsets`).
     den0 : array_like, optional
         Initial denominator ``[1, a_1, .., a_n]`` (normalised to monic); the numerator start is
         then its IV/LS solution.  Default: the LS-SVF start.
@@ -924,6 +384,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     Examples
     --------
     >>> import numpy as np
+    >>> from mmtool.sysid.experiment import Experiment
     >>> from mmtool.sysid.simulate import lsim_ct
     >>> wc = 2 * np.pi * 26.87
     >>> num, den = [1.25 * wc**2], [1.0, 2 * 0.45 * wc, wc**2]

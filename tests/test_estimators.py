@@ -18,8 +18,8 @@ from mmtool.io import to_jsonable
 from mmtool.models import Environment, Flexure, LowPass2
 from mmtool.sysid.estimators import (IdentResult, Parameter, check_excitation, identify_flexure,
                                      identify_lowpass2, identify_stiffness)
+from mmtool.sysid.experiment import Experiment
 from mmtool.sysid.simulate import lsim_ct
-from mmtool.sysid.srivc import Experiment
 
 TWO_PI = 2 * math.pi
 

@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 from mmtool.errors import MMToolError
 from mmtool.io import load_signals, load_table
 from mmtool.sysid.estimators import identify_flexure, identify_lowpass2, identify_stiffness
-from mmtool.sysid.srivc import Experiment
+from mmtool.sysid.experiment import Experiment
 
 # MMTOOL_FUZZ=N runs N random (not derandomized) examples per test: a longer hunt for escapes.
 _HUNT = int(os.environ.get("MMTOOL_FUZZ", "0"))

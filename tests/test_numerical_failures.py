@@ -37,7 +37,8 @@ from mmtool.io import save_plant, write_table
 from mmtool.models import default_plant
 from mmtool.sysid.estimators import identify_lowpass2
 from mmtool.sysid.simulate import lsim_ct
-from mmtool.sysid.srivc import Experiment, srivc
+from mmtool.sysid.experiment import Experiment
+from mmtool.sysid.srivc import srivc
 from mmtool.tuning.structured import Controller, Gain, GeneralizedPlant, hinfstruct
 from mmtool.tuning.weightloop import tune
 

@@ -98,7 +98,7 @@ def test_same_seed_identical_bytes_different_seed_differs(small, tmp_path):
 
 def test_noise_free_recordings_identify_to_round_off(tmp_path):
     from mmtool.sysid.estimators import identify_flexure, identify_lowpass2, identify_stiffness
-    from mmtool.sysid.srivc import Experiment
+    from mmtool.sysid.experiment import Experiment
 
     plan = RecordingPlan(**{**SMALL, "positions": 1}, sensors=EmulatorConfig())
     make_identification_recordings(default_plant(), tmp_path, seed=0, plan=plan, csv_digits=17)

@@ -10,8 +10,11 @@ import pytest
 import scipy.signal
 
 from mmtool.errors import ConvergenceError, DataError, OptionError
+from mmtool.sysid.constraint import LinearConstraint
+from mmtool.sysid.experiment import Experiment
 from mmtool.sysid.simulate import lsim_ct
-from mmtool.sysid.srivc import Experiment, LinearConstraint, SrivcResult, ls_svf, srivc
+from mmtool.sysid.srivc import ls_svf, srivc
+from mmtool.sysid.srivc_result import SrivcResult
 
 
 def chirp(fs: float, T: float, f0_hz: float, f1_hz: float, amp: float = 0.1) -> np.ndarray:
