@@ -305,7 +305,7 @@ def identify_lowpass2_cmd(
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
 ) -> None:
     """Identify K wc^2 / (s^2 + 2 zeta wc s + wc^2) (macro or micro active side)."""
-    from .sysid.estimators import identify_lowpass2
+    from .sysid.lowpass2 import identify_lowpass2
 
     exps, data, notes = _load_experiments(files, input=input, output=output, time=time, rate=rate,
                                           resample=resample)
@@ -333,7 +333,7 @@ def identify_flexure_cmd(
 ) -> None:
     """Identify the passive side (c s + k) / (m s^2 + c s + k + k_env): m, c, k."""
     from .errors import OptionError
-    from .sysid.estimators import identify_flexure
+    from .sysid.flexure import identify_flexure
 
     if k_env == 0 and mass is None:
         raise OptionError("--mass: required with --k-env 0 (free air): only c/m and k/m are identifiable "
@@ -358,7 +358,7 @@ def identify_stiffness_cmd(
 ) -> None:
     """Identify the environment stiffness k_env [N/m] by regression of F on position."""
     from .io import load_table
-    from .sysid.estimators import identify_stiffness
+    from .sysid.stiffness import identify_stiffness
 
     table = load_table(file, columns=[force, position])
     what = f"{file} (force {force!r}, position {position!r})"

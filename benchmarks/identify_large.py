@@ -63,8 +63,8 @@ def make_csv(folder: Path, n: int, seed: int = 0) -> Path:
 
 def run_mmtool(path: Path, zeta: float | None = None) -> dict:
     from mmtool.io import load_signals
-    from mmtool.sysid.estimators import identify_lowpass2
     from mmtool.sysid.experiment import Experiment
+    from mmtool.sysid.lowpass2 import identify_lowpass2
 
     sig = load_signals(path, columns=["u", "v"], time="t")
     exp = Experiment(sig.columns["u"], sig.columns["v"], sig.dt, f"{path.name} (input 'u', output 'v')")

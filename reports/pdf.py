@@ -88,8 +88,8 @@ class ReportResult:
 # --------------------------------------------------------------------------- data for figures
 
 def _ident_from_dict(r: Mapping[str, Any]):
-    """Rebuild an :class:`~mmtool.sysid.estimators.IdentResult` from its ``to_dict()`` JSON."""
-    from ..sysid.estimators import IdentResult, Parameter
+    """Rebuild an :class:`~mmtool.sysid.ident_result.IdentResult` from its ``to_dict()`` JSON."""
+    from ..sysid.ident_result import IdentResult, Parameter
     from ..sysid.metrics import FitMetrics
 
     units = r.get("units", {})

@@ -390,8 +390,10 @@ def read_manifest(path: str | os.PathLike) -> Manifest:
 def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float):
     """Identify one dataset (runs in a worker process with jobs > 1)."""
     from ..io import load_signals, load_table
-    from .estimators import identify_flexure, identify_lowpass2, identify_stiffness
     from .experiment import Experiment
+    from .flexure import identify_flexure
+    from .lowpass2 import identify_lowpass2
+    from .stiffness import identify_stiffness
 
     if spec.model == "stiffness":
         cols = [spec.force, spec.position]

@@ -176,7 +176,7 @@ def _interrupting(real, exc):
 ])
 @pytest.mark.parametrize("command", ["tune", "identify-lowpass2", "identify-manifest"])
 def test_failure_mid_way_leaves_existing_output_intact(setup, tmp_path, monkeypatch, command, exc, code, message):
-    import mmtool.sysid.estimators as estimators
+    import mmtool.sysid.lowpass2 as lowpass2
     import mmtool.sysid.manifest as manifest
     import mmtool.tuning.weightloop as weightloop
 
@@ -186,7 +186,7 @@ def test_failure_mid_way_leaves_existing_output_intact(setup, tmp_path, monkeypa
         mod, name = weightloop, "tune"
         args = ["tune", str(setup / "plant.json"), "--arch", "rb", "--json", str(out), "--starts", "1"]
     elif command == "identify-lowpass2":
-        mod, name = estimators, "identify_lowpass2"
+        mod, name = lowpass2, "identify_lowpass2"
         args = ["identify", "lowpass2", str(setup / "rec/x/macro_p01_r1.csv.gz"), "--input", "u", "--output", "v",
                 "--time", "t", "--json", str(out)]
     else:

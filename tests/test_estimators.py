@@ -16,10 +16,13 @@ from hypothesis import strategies as st
 from mmtool.errors import DataError, OptionError
 from mmtool.io import to_jsonable
 from mmtool.models import Environment, Flexure, LowPass2
-from mmtool.sysid.estimators import (IdentResult, Parameter, check_excitation, identify_flexure,
-                                     identify_lowpass2, identify_stiffness)
+from mmtool.sysid.excitation_check import check_excitation
 from mmtool.sysid.experiment import Experiment
+from mmtool.sysid.flexure import identify_flexure
+from mmtool.sysid.ident_result import IdentResult, Parameter
+from mmtool.sysid.lowpass2 import identify_lowpass2
 from mmtool.sysid.simulate import lsim_ct
+from mmtool.sysid.stiffness import identify_stiffness
 
 TWO_PI = 2 * math.pi
 

@@ -8,7 +8,7 @@ whole file takes well under 30 s.  ``MMTOOL_FUZZ=2000 pytest tests/test_hostile_
 random`` hunts longer with fresh random examples; the tests named "found by ..." below are
 the escapes such hunts found, kept as explicit regressions.
 
-Plausibility rule for units off by 1000 (see :mod:`mmtool.sysid.estimators`): a warning in
+Plausibility rule for units off by 1000 (see :mod:`mmtool.sysid.plausibility`): a warning in
 the result, printed by the CLI and collected by the manifest - never a silent repair.
 """
 
@@ -29,8 +29,10 @@ from hypothesis import strategies as st
 
 from mmtool.errors import MMToolError
 from mmtool.io import load_signals, load_table
-from mmtool.sysid.estimators import identify_flexure, identify_lowpass2, identify_stiffness
 from mmtool.sysid.experiment import Experiment
+from mmtool.sysid.flexure import identify_flexure
+from mmtool.sysid.lowpass2 import identify_lowpass2
+from mmtool.sysid.stiffness import identify_stiffness
 
 # MMTOOL_FUZZ=N runs N random (not derandomized) examples per test: a longer hunt for escapes.
 _HUNT = int(os.environ.get("MMTOOL_FUZZ", "0"))

@@ -13,7 +13,7 @@ from manifest_fixtures import FLEX, K_ENV, LOCS, MACRO, MICRO, make_setup  # noq
 
 from mmtool.errors import DataError, OptionError, PlantError  # noqa: E402
 from mmtool.models import Plant  # noqa: E402
-from mmtool.sysid.estimators import IdentResult, Parameter  # noqa: E402
+from mmtool.sysid.ident_result import IdentResult, Parameter  # noqa: E402
 from mmtool.sysid.manifest import (aggregate_results, evaluate_checks, identify_manifest,  # noqa: E402
                                    read_manifest)
 from mmtool.sysid.metrics import FitMetrics  # noqa: E402

@@ -35,7 +35,7 @@ from mmtool.emulator.plant import AxisEmulator
 from mmtool.errors import ConvergenceError, DataError, InfeasibleError, UnstableError
 from mmtool.io import save_plant, write_table
 from mmtool.models import default_plant
-from mmtool.sysid.estimators import identify_lowpass2
+from mmtool.sysid.lowpass2 import identify_lowpass2
 from mmtool.sysid.simulate import lsim_ct
 from mmtool.sysid.experiment import Experiment
 from mmtool.sysid.srivc import srivc
@@ -141,7 +141,7 @@ def noisy_csv(tmp_path):
 def test_cli_non_converged_fit_is_visible(noisy_csv, tmp_path, monkeypatch):
     """A fit stopped by max_iter: exit 0 (it is a result), 'NOT converged' with the cause on the
     summary, and converged=false + the message in the JSON (not a JSON that looks fine)."""
-    import mmtool.sysid.estimators as est
+    import mmtool.sysid.lowpass2 as est
 
     monkeypatch.setattr(est, "identify_lowpass2", functools.partial(est.identify_lowpass2, max_iter=1))
     out = tmp_path / "lp.json"
@@ -156,7 +156,7 @@ def test_cli_non_converged_fit_is_visible(noisy_csv, tmp_path, monkeypatch):
 
 
 def test_cli_non_converged_fit_warns_on_stderr(noisy_csv, tmp_path, monkeypatch):
-    import mmtool.sysid.estimators as est
+    import mmtool.sysid.lowpass2 as est
 
     monkeypatch.setattr(est, "identify_lowpass2", functools.partial(est.identify_lowpass2, max_iter=1))
     r = _cli("identify", "lowpass2", noisy_csv, "--input", "u", "--output", "v", "--time", "t",

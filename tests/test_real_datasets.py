@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from mmtool.sysid.estimators import identify_lowpass2
 from mmtool.sysid.experiment import Experiment
+from mmtool.sysid.lowpass2 import identify_lowpass2
 
 SHA256 = {
     "DATA_EMPS.mat": "6cf6814ae14618795da0101aae2bb97ff0c6351b0501b5492751b02b07facf7e",

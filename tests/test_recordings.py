@@ -97,8 +97,10 @@ def test_same_seed_identical_bytes_different_seed_differs(small, tmp_path):
 
 
 def test_noise_free_recordings_identify_to_round_off(tmp_path):
-    from mmtool.sysid.estimators import identify_flexure, identify_lowpass2, identify_stiffness
     from mmtool.sysid.experiment import Experiment
+    from mmtool.sysid.flexure import identify_flexure
+    from mmtool.sysid.lowpass2 import identify_lowpass2
+    from mmtool.sysid.stiffness import identify_stiffness
 
     plan = RecordingPlan(**{**SMALL, "positions": 1}, sensors=EmulatorConfig())
     make_identification_recordings(default_plant(), tmp_path, seed=0, plan=plan, csv_digits=17)
