@@ -88,8 +88,8 @@ class ReportResult:
 # --------------------------------------------------------------------------- data for figures
 
 def _ident_from_dict(r: Mapping[str, Any]):
-    """Rebuild an :class:`~mmtool.sysid.estimators.IdentResult` from its ``to_dict()`` JSON."""
-    from ..sysid.estimators import IdentResult, Parameter
+    """Rebuild an :class:`~mmtool.sysid.ident_result.IdentResult` from its ``to_dict()`` JSON."""
+    from ..sysid.ident_result import IdentResult, Parameter
     from ..sysid.metrics import FitMetrics
 
     units = r.get("units", {})
@@ -134,7 +134,7 @@ def identification_traces(identify: Any) -> tuple[dict[str, list[IdentTrace]], l
         Recordings that could not be read.
     """
     from ..io import load_signals
-    from ..sysid.srivc import Experiment
+    from ..sysid.experiment import Experiment
 
     d = as_dict(identify) or {}
     manifest = d.get("manifest")
