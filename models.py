@@ -1,4 +1,4 @@
-"""Surrogate models of one axis of a macro-micro manipulator (DESIGN.md section 1).
+"""Surrogate models of one axis of a macro-micro manipulator (``docs/models.md``).
 
 All quantities are SI inside: m, s, kg, N, rad/s.  Frequencies in Hz appear only
 in names ending ``_hz`` (and in the JSON keys ``fc_hz`` of the interface contract).
@@ -36,7 +36,7 @@ __all__ = [
 
 AXES = ("x", "y", "z")
 
-#: Identified values of the paper (DESIGN.md section 1), per axis.  Stiffnesses in N/m.
+#: Identified values of the paper (``docs/models.md`` section 7), per axis.  Stiffnesses in N/m.
 PAPER_TABLE: dict[str, dict[str, float]] = {
     "x": dict(K_M=1.25, zeta_M=1.0, fc_M_hz=3.20, K_mua=1.29, zeta_mua=0.45, fc_mua_hz=26.87,
               k_low=15e3, k_high=30e3, k_env=40e3),
@@ -46,7 +46,7 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
               k_low=20e3, k_high=40e3, k_env=60e3),
 }
 
-#: Labelled assumptions of the shipped default plant (not in the paper, DESIGN.md section 1).
+#: Labelled assumptions of the shipped default plant (not in the paper; ``docs/models.md`` section 7).
 PAYLOAD_KG = 1.5
 PASSIVE_MASS_KG = 0.3  # assumption: passive side without payload
 FLEXURE_DAMPING = 30.0  # assumption: N s/m

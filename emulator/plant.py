@@ -1,7 +1,7 @@
 """Fixed-step time-domain emulator of one axis of a macro-micro manipulator.
 
 The emulated axis is built from the surrogate models of :mod:`mmtool.models`
-(DESIGN.md sections 1 and 5):
+(``docs/models.md``, ``docs/experiments.md``):
 
 - macro velocity loop ``G_M`` (commanded -> actual velocity ``v_M``), robot
   position ``x_M`` its integral;

@@ -1,6 +1,6 @@
 """Flexure estimator: passive side ``(c s + k) / (m s^2 + c s + k + k_env)``.
 
-DESIGN.md sections 1-2.  Normalised ``(c/m s + k/m) / (s^2 + c/m s + (k + k_env)/m)``: SRIVC
+``docs/models.md``, ``docs/identification.md``.  Normalised ``(c/m s + k/m) / (s^2 + c/m s + (k + k_env)/m)``: SRIVC
 (n = 2, m = 1) with the linear constraint ``a1 = b0`` (the shared ``c/m``).  With
 ``k_env > 0`` given, ``m = k_env / (a2 - b1)``, ``c = a1 m``, ``k = b1 m``.  In free air
 (``k_env = 0``) only ``c/m`` and ``k/m`` are identifiable (``a2 = b1`` is then imposed too)

@@ -2,8 +2,8 @@
 
 :func:`~mmtool.sysid.lowpass2.identify_lowpass2`, :func:`~mmtool.sysid.flexure.identify_flexure`
 and :func:`~mmtool.sysid.stiffness.identify_stiffness` return a frozen :class:`IdentResult`
-whose :meth:`~IdentResult.to_dict` gives the JSON of the interface contract (DESIGN.md
-section 6).  Metrics are simulation (zero initial state) metrics, see
+whose :meth:`~IdentResult.to_dict` gives the JSON of the interface contract (``docs/contract.md``
+section 4.2).  Metrics are simulation (zero initial state) metrics, see
 :mod:`mmtool.sysid.metrics`.
 """
 

@@ -1,6 +1,6 @@
 """Lowpass2 estimator: ``K wc^2 / (s^2 + 2 zeta wc s + wc^2)`` (macro, micro active side).
 
-DESIGN.md sections 1-2.  With ``zeta`` free: SRIVC (n = 2, m = 0), ``theta = [a1, a2, b0]``
+``docs/models.md``, ``docs/identification.md``.  With ``zeta`` free: SRIVC (n = 2, m = 0), ``theta = [a1, a2, b0]``
 and ``wc = sqrt(a2)``, ``zeta = a1 / (2 wc)``, ``K = b0 / a2``; standard deviations by the
 delta method from the SRIVC covariance.  With ``zeta`` fixed (the paper fixes
 ``zeta_M = 1``: ``a1^2 = 4 zeta^2 a2`` is a *nonlinear* constraint, outside the

@@ -3,7 +3,7 @@
 The model output ``yhat`` is the simulated response of the identified transfer
 function to the measured input from a zero initial state (plus the estimated
 output offset) -- not a one-step-ahead prediction, which would flatter any model.
-DESIGN.md section 2 fixes the definitions:
+``docs/identification.md`` (section 10) states the definitions:
 
 - ``Fit% = 100 (1 - ||y - yhat|| / ||y - mean(y)||)`` (the NRMSE fit of MATLAB's
   ``compare``; 100 % is perfect, it can be negative),

@@ -1,6 +1,6 @@
 """Stiffness estimator: environment stiffness by regression ``F = k_env x + F0``.
 
-DESIGN.md sections 1-2.  Least squares on the contact part of a probing record, with an
+``docs/models.md``, ``docs/identification.md``.  Least squares on the contact part of a probing record, with an
 errors-in-variables check (noise levels from the high-frequency residual, attenuation of
 the slope, Deming regression).
 

@@ -1,4 +1,4 @@
-"""Tests of the performance weights and their feasibility check (DESIGN.md section 4)."""
+"""Tests of the performance weights and their feasibility check (docs/tuning.md section 2)."""
 
 import math
 

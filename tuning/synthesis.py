@@ -29,7 +29,7 @@ __all__ = ["SynthesisPlant", "synthesis_plant", "generalized_plant", "T_FILTER_B
 
 @dataclass(frozen=True)
 class SynthesisPlant:
-    """Generalized plant ``[r; u] -> [z; y]`` for the H-infinity tuning (DESIGN.md section 4).
+    """Generalized plant ``[r; u] -> [z; y]`` for the H-infinity tuning (``docs/tuning.md`` section 2).
 
     ``r`` [-]: one unit is ``F_ref`` newtons of ``F_des`` (``xp_des = 0``).
     ``z = [p_F, p_x, p_v]`` (rb: ``[p_F]``), ``y`` and ``u`` as :data:`MEASUREMENTS` /

@@ -1,4 +1,4 @@
-"""Performance weights of the fixed-structure H-infinity tuning (DESIGN.md section 4).
+"""Performance weights of the fixed-structure H-infinity tuning (``docs/tuning.md`` section 2).
 
 The paper (section "Controller Synthesis") shapes three performance outputs of the
 loop driven by the force reference ``r``::
@@ -18,7 +18,7 @@ newtons of ``F_des``.  The paper leaves the scaling open; two readings exist:
   divided by 20 N).  ``K_hf,F = 10`` is feasible (high-frequency floor 0.5).
 
 Scaling B with the paper's weights reproduces the paper's bandwidth ranking
-(DESIGN.md section 4; docs/tuning.md).
+(``docs/tuning.md`` sections 2 and 6).
 """
 
 from __future__ import annotations
