@@ -42,8 +42,6 @@ __all__ = ["INITIAL_STATE", "DiscreteBlock", "DiscreteController", "DiscreteRunt
 #: The stated initial-condition convention (also written into every export).
 INITIAL_STATE = "zero: x[k] = 0 and y[k] = 0 for k < 0 in every block (the controller starts from rest)"
 
-_SOURCES = ("F_des", "F", "xp_des", "xp")
-
 
 def tustin(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
            h: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -142,6 +140,11 @@ class DiscreteRuntime:
 
     :meth:`step` takes the references and measurements of one controller sample and returns
     ``(u_M, u_a)`` [m/s] (a command no block drives is 0).  :meth:`reset` returns to rest.
+
+    The difference equations are compiled into one Python function with the coefficients
+    as literals (``repr`` of a float is exact, so the arithmetic is that of the exported
+    coefficients); :attr:`source` holds its text.  This keeps a controller sample at the
+    cost of a few multiplications, since the emulator calls it every sample.
     """
 
     def __init__(self, controller: DiscreteController):
@@ -150,31 +153,48 @@ class DiscreteRuntime:
         for blk in controller.blocks:
             if blk.input not in meas:
                 meas.append(blk.input)
-        self._coef = [tuple(SIGNALS[m][1].get(s, 0.0) for s in _SOURCES) for m in meas]
-        self._blocks = [(meas.index(blk.input), COMMANDS.index(blk.output), blk.b[0],
-                         tuple(blk.b[1:]), tuple(blk.a[1:])) for blk in controller.blocks]
-        self.reset()
+        lines = ["def step(F_des, F, xp_des, xp):", "    z = _z"]
+        for i, m in enumerate(meas):
+            lines.append(f"    x{i} = " + _linear(SIGNALS[m][1].items()))
+        outs: dict[str, list[str]] = {c: [] for c in COMMANDS}
+        off = 0
+        for j, blk in enumerate(controller.blocks):
+            x, b, a, n = f"x{meas.index(blk.input)}", blk.b, blk.a, len(blk.a) - 1
+            if n == 0:
+                lines.append(f"    y{j} = {b[0]!r} * {x}")
+            else:
+                lines.append(f"    y{j} = {b[0]!r} * {x} + z[{off}]")
+                for i in range(1, n + 1):
+                    rhs = _linear([(x, b[i]), (f"y{j}", -a[i])] + ([(f"z[{off + i}]", 1.0)] if i < n else []))
+                    lines.append(f"    z[{off + i - 1}] = {rhs}")
+            outs[blk.output].append(f"y{j}")
+            off += n
+        lines.append("    return " + ", ".join(" + ".join(outs[c]) if outs[c] else "0.0" for c in COMMANDS))
+        self.source = "\n".join(lines) + "\n"
+        self._z = [0.0] * off
+        namespace: dict[str, Any] = {"_z": self._z}
+        exec(compile(self.source, f"<discrete controller {controller.arch}>", "exec"), namespace)
+        self.step = namespace["step"]
 
     def reset(self) -> None:
         """Back to rest: every block's past inputs and outputs are zero."""
-        self._z = [[0.0] * len(a) for _, _, _, _, a in self._blocks]
+        self._z[:] = [0.0] * len(self._z)
 
-    def step(self, F_des: float, F: float, xp_des: float, xp: float) -> tuple[float, float]:
+    def step(self, F_des: float, F: float, xp_des: float, xp: float) -> tuple[float, float]:  # replaced in __init__
         """One sample: references ``F_des`` [N], ``xp_des`` [m], measurements ``F`` [N], ``xp`` [m]."""
-        x = [c0 * F_des + c1 * F + c2 * xp_des + c3 * xp for c0, c1, c2, c3 in self._coef]
-        u = [0.0, 0.0]
-        for (mi, ui, b0, b, a), z in zip(self._blocks, self._z):
-            e = x[mi]
-            if z:
-                y = b0 * e + z[0]
-                n = len(z)
-                for i in range(n - 1):
-                    z[i] = b[i] * e - a[i] * y + z[i + 1]
-                z[n - 1] = b[n - 1] * e - a[n - 1] * y
-            else:
-                y = b0 * e
-            u[ui] += y
-        return u[0], u[1]
+        raise NotImplementedError  # pragma: no cover
+
+
+def _linear(terms) -> str:
+    """Python text of ``sum(c * name)``; signs folded (``-1.0 * F`` -> ``- F``), which is exact."""
+    out = ""
+    for name, c in terms:
+        if c == 0.0:
+            continue
+        sign, mag = ("-", -c) if c < 0 else ("+", c)
+        term = name if mag == 1.0 else f"{mag!r} * {name}"
+        out += (f" {sign} " if out else ("-" if sign == "-" else "")) + term
+    return out or "0.0"
 
 
 def _check_rate(rate_hz: Any, source: str) -> float:
