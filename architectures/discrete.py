@@ -180,9 +180,24 @@ class DiscreteRuntime:
         """Back to rest: every block's past inputs and outputs are zero."""
         self._z[:] = [0.0] * len(self._z)
 
+    @property
+    def state(self) -> tuple[float, ...]:
+        """The blocks' internal states (direct form II transposed), in block order."""
+        return tuple(self._z)
+
+    def __reduce__(self):
+        # copy, deepcopy and pickle rebuild the compiled function around a copy of the state
+        return (_restore_runtime, (self.controller, tuple(self._z)))
+
     def step(self, F_des: float, F: float, xp_des: float, xp: float) -> tuple[float, float]:  # replaced in __init__
         """One sample: references ``F_des`` [N], ``xp_des`` [m], measurements ``F`` [N], ``xp`` [m]."""
         raise NotImplementedError  # pragma: no cover
+
+
+def _restore_runtime(controller: DiscreteController, state: Sequence[float]) -> DiscreteRuntime:
+    rt = DiscreteRuntime(controller)
+    rt._z[:] = list(state)
+    return rt
 
 
 def _linear(terms) -> str:

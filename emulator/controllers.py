@@ -95,7 +95,6 @@ class ArchitectureController:
         self.discrete: DiscreteController = discretize(spec, self.gains, 1.0 / self.dt,
                                                        source="controller rate")
         self._rt = self.discrete.runtime()
-        self._step = self._rt.step
         self.F_des = Reference(F_des, "F_des")
         self.xp_des = Reference(xp_des, "xp_des")
         self._k = 0
@@ -107,7 +106,7 @@ class ArchitectureController:
     def __call__(self, t: float, m: Measurement) -> tuple[float, float]:
         k = self._k
         self._k = k + 1
-        return self._step(self.F_des.at(k, t), m.F, self.xp_des.at(k, t), m.xp)
+        return self._rt.step(self.F_des.at(k, t), m.F, self.xp_des.at(k, t), m.xp)
 
 
 class CommandPlayer:

@@ -177,3 +177,22 @@ def test_an_architecture_defined_here_alone_is_tuned_exported_and_emulated(pi_ma
     res = collision_experiment(plant.axis("x"), "pi_macro", r.gains, gap=2e-3, runs=1, seed=0)
     run = res.runs[0]
     assert run.t_contact is not None and run.t_force is not None  # reaches contact and F_des
+
+
+def test_a_copied_controller_carries_its_state_and_runs_apart():
+    """The emulator copies controllers mid-run (segmented runs): a copy continues from the same
+    state and does not share it with the original."""
+    import copy
+    import pickle
+
+    run = _random_run(50, seed=3)
+    ctrl = make_controller("unified", GAINS["unified"], dt=DT, F_des=run["F_des"], xp_des=run["xp_des"])
+    m = [Measurement(k * DT, run["F"][k], run["xp"][k], 0.0, 0.0, 0.0, 0.0) for k in range(50)]
+    for k in range(20):
+        ctrl(k * DT, m[k])
+    twin = copy.deepcopy(ctrl)
+    pickled = pickle.loads(pickle.dumps(ctrl))
+    assert twin._rt.state == ctrl._rt.state != (0.0,)
+    a = [ctrl(k * DT, m[k]) for k in range(20, 50)]
+    assert [twin(k * DT, m[k]) for k in range(20, 50)] == a
+    assert [pickled(k * DT, m[k]) for k in range(20, 50)] == a
