@@ -665,7 +665,9 @@ def experiment_cmd(
     from .io import atomic_write_text, load_plant, write_json
     from dataclasses import replace
 
-    from .emulator.experiments import DEFAULT_CONFIG, EXPERIMENTS, load_gains_file, run_experiments
+    from .emulator.experiments.common import DEFAULT_CONFIG
+    from .emulator.experiments.gains_file import load_gains_file
+    from .emulator.experiments.runner import EXPERIMENTS, run_experiments
 
     if kind not in _EXPERIMENT_KINDS:
         raise OptionError(f"experiment {kind!r} unknown; use one of {', '.join(_EXPERIMENT_KINDS)}")

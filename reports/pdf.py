@@ -183,7 +183,8 @@ def experiment_traces(plant: Any, experiments: Any) -> tuple[dict[str, list[Expe
     The experiments JSON stores metrics only; the emulator is deterministic, so the first
     run is reproduced from the settings it records (gains, emulator config, gap, duration).
     """
-    from ..emulator.experiments import force_trajectory, in_contact_state
+    from ..emulator.experiments.common import in_contact_state
+    from ..emulator.experiments.trajectory import force_trajectory
     from ..emulator.controllers import make_controller
     from ..emulator.plant import AxisEmulator, EmulatorConfig, State
     from ..models import Plant

@@ -109,7 +109,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     lf_method : {"manual", "hinf"}
         How lf is tuned (default: the paper's manual recipe).
     experiments : sequence of str, optional
-        Experiments to run (:data:`mmtool.emulator.experiments.EXPERIMENTS`); default all
+        Experiments to run (:data:`mmtool.emulator.experiments.runner.EXPERIMENTS`); default all
         (quick: all but the peg-in-hole); ``()`` skips the experiments.
     runs : int, optional
         Repetitions of every experiment (default: the paper's; quick: 1).
@@ -125,7 +125,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     PlantError, DataError, ...
         From the stages (the manifest, a recording, the tuner...).
     """
-    from ..emulator.experiments import EXPERIMENTS, run_experiments
+    from ..emulator.experiments.runner import EXPERIMENTS, run_experiments
     from ..io import atomic_write_text, write_json
     from ..sysid.manifest import identify_manifest
     from ..tuning.weightloop import tune

@@ -164,7 +164,7 @@ def test_registry_refuses_duplicates_and_protects_the_papers(pi_macro):
 @pytest.mark.slow
 def test_an_architecture_defined_here_alone_is_tuned_exported_and_emulated(pi_macro):
     """One new specification entry, nothing else: tune (H-infinity weight loop), export, emulate."""
-    from mmtool.emulator.experiments import collision_experiment
+    from mmtool.emulator.experiments.collision import collision_experiment
     from mmtool.tuning.weightloop import tune
 
     plant = default_plant()

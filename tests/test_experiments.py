@@ -12,11 +12,13 @@ import pytest
 
 from mmtool.architectures.registry import check_gains
 from mmtool.emulator.controllers import make_controller
-from mmtool.emulator.experiments import (PAPER, BandwidthResult, CollisionResult, _Resumable, _state_at,
-                                         bandwidth_experiment, collision_experiment,
-                                         collision_metrics, comparison_table, force_trajectory,
-                                         in_contact_state, load_gains_file, peg_in_hole_experiment,
-                                         trajectory_experiment, trajectory_metrics, Summary)
+from mmtool.emulator.experiments.bandwidth import BandwidthResult, bandwidth_experiment
+from mmtool.emulator.experiments.collision import CollisionResult, collision_experiment, collision_metrics
+from mmtool.emulator.experiments.common import Summary, in_contact_state
+from mmtool.emulator.experiments.comparison import PAPER, comparison_table
+from mmtool.emulator.experiments.gains_file import load_gains_file
+from mmtool.emulator.experiments.peg_in_hole import _Resumable, _state_at, peg_in_hole_experiment
+from mmtool.emulator.experiments.trajectory import force_trajectory, trajectory_experiment, trajectory_metrics
 from mmtool.emulator.metrics import (cutoff_hz, first_time, quintic, relative_improvement, rmse,
                                      settling_time, spiral)
 from mmtool.emulator.plant import AxisEmulator, EmulatorConfig

@@ -107,8 +107,10 @@ def tunes() -> list[dict]:
 
 @pytest.fixture(scope="module")
 def experiments() -> dict:
-    from mmtool.emulator.experiments import (bandwidth_experiment, collision_experiment, comparison_table,
-                                             trajectory_experiment)
+    from mmtool.emulator.experiments.bandwidth import bandwidth_experiment
+    from mmtool.emulator.experiments.collision import collision_experiment
+    from mmtool.emulator.experiments.comparison import comparison_table
+    from mmtool.emulator.experiments.trajectory import trajectory_experiment
 
     ax = default_plant().axis("x")
     res: dict = {}

@@ -31,8 +31,10 @@ from mmtool.architectures.blocks import Gain
 from mmtool.architectures.controller import Controller
 from mmtool.cli import app
 from mmtool.emulator import plant as emu_plant
-from mmtool.emulator.experiments import (bandwidth_experiment, collision_experiment, peg_in_hole_experiment,
-                                         trajectory_experiment)
+from mmtool.emulator.experiments.bandwidth import bandwidth_experiment
+from mmtool.emulator.experiments.collision import collision_experiment
+from mmtool.emulator.experiments.peg_in_hole import peg_in_hole_experiment
+from mmtool.emulator.experiments.trajectory import trajectory_experiment
 from mmtool.emulator.plant import AxisEmulator
 from mmtool.errors import ConvergenceError, DataError, InfeasibleError, UnstableError
 from mmtool.io import save_plant, write_table

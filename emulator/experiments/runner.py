@@ -1,0 +1,84 @@
+"""Several experiments for several architectures in one call (:func:`run_experiments`), with
+the paper's repetitions (:data:`PAPER_RUNS`) and the comparison table of the results.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+from ...errors import OptionError
+from ...models import AxisPlant
+from ...progress import Progress
+from ..plant import EmulatorConfig
+from .bandwidth import bandwidth_experiment
+from .collision import collision_experiment
+from .comparison import comparison_table
+from .peg_in_hole import peg_in_hole_experiment
+from .trajectory import trajectory_experiment
+
+__all__ = ["EXPERIMENTS", "PAPER_RUNS", "run_experiments"]
+
+#: The experiments :func:`run_experiments` knows (``mmtool experiment KIND``).
+EXPERIMENTS = ("bandwidth", "collision", "trajectory", "peg-in-hole")
+
+#: Paper repetitions per experiment (the chirp's are not stated: mmtool uses 3).
+PAPER_RUNS = {"bandwidth": 3, "collision": 10, "trajectory": 5, "peg-in-hole": 10}
+
+
+def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping[str, Mapping[str, Any]]], *,
+                    kinds: Sequence[str] = EXPERIMENTS, axis: str = "x", runs: int | None = None,
+                    seed: int = 0, config: EmulatorConfig | None = None, quick: bool = False,
+                    progress: Progress | None = None) -> dict[str, Any]:
+    """Run several experiments for several architectures.
+
+    Parameters
+    ----------
+    plants : mapping
+        Axis plants by axis name (``axis`` for bandwidth/collision/trajectory, ``"z"`` for
+        the peg-in-hole).
+    gains : mapping
+        ``gains[arch][axis]`` gains dicts (contract keys).
+    kinds : sequence of str
+        Experiments from :data:`EXPERIMENTS`.
+    runs : int, optional
+        Repetitions of every experiment (default: :data:`PAPER_RUNS`).
+    quick : bool
+        Shortened runs for smoke tests (chirp 20 s, collision 2 s / 4 s, one trajectory cycle,
+        peg timeout 30 s).
+
+    Returns
+    -------
+    dict
+        ``{"results": {key: {arch: result}}, "table": ComparisonTable}``.
+    """
+    for k in kinds:
+        if k not in EXPERIMENTS:
+            raise OptionError(f"experiment {k!r} unknown; use one of {', '.join(EXPERIMENTS)} or all")
+    res: dict[str, dict[str, Any]] = {}
+    for arch, per_axis in gains.items():
+        for k in kinds:
+            ax = "z" if k == "peg-in-hole" else axis
+            if ax not in plants:
+                raise OptionError(f"experiment {k}: the plant has no axis {ax!r} (have: {', '.join(plants)})")
+            if ax not in per_axis:
+                raise OptionError(f"experiment {k}: no {arch} gains for axis {ax!r} (have: "
+                                  f"{', '.join(per_axis) or 'none'}); tune that axis (mmtool tune --axis {ax})")
+            g = per_axis[ax]
+            n = runs if runs is not None else PAPER_RUNS[k]
+            p = plants[ax]
+            kw = dict(runs=n, seed=seed, config=config, progress=progress)
+            if k == "bandwidth":
+                res.setdefault("bandwidth", {})[arch] = bandwidth_experiment(
+                    p, arch, g, duration=20.0 if quick else 60.0, **kw)
+            elif k == "collision":
+                res.setdefault("collision_inside", {})[arch] = collision_experiment(
+                    p, arch, g, gap=2e-3, duration=2.0 if quick else None, **kw)
+                res.setdefault("collision_outside", {})[arch] = collision_experiment(
+                    p, arch, g, gap=10e-3, duration=4.0 if quick else None, **kw)
+            elif k == "trajectory":
+                res.setdefault("trajectory", {})[arch] = trajectory_experiment(
+                    p, arch, g, cycles=1 if quick else 2, **kw)
+            else:
+                res.setdefault("peg-in-hole", {})[arch] = peg_in_hole_experiment(
+                    p, arch, g, timeout=30.0 if quick else 60.0, **kw)
+    return {"results": res, "table": comparison_table(res)}
