@@ -18,15 +18,16 @@ experiments        ``mmtool experiment all PLANT.json tune_*.json --json experim
 Sections: title page, identification (time series, Bode + FRF + coherence per axis,
 cut-off boxplots, stiffness map, parameter table), tuning (weights vs achieved responses,
 ``F_des -> F`` Bode, step responses, gains table), experiments (bandwidth, runs per
-architecture, re-simulated traces), comparison table.
+architecture, time series of the first runs), comparison table.
 
 The PDF is deterministic: identical inputs give identical bytes (``CreationDate=None`` and a
 fixed producer in the metadata; matplotlib's PDF backend adds nothing else that varies).
 It is written atomically (temporary file, then renamed over the destination).
 
-The experiments JSON holds metrics only; the time-series page re-simulates the first run of
-each collision and trajectory experiment (same seed, gains and emulator settings, recorded in
-the JSON) on the report's plant.  The peg-in-hole is shown by its metrics only.
+The report draws what it is given and simulates nothing: the time-series page shows the
+first run of each collision and trajectory experiment as the experiments JSON stores it (the
+``trace`` of each result); a file without traces (an older mmtool's) is named on the title
+page instead.  The peg-in-hole is shown by its metrics only.
 """
 
 from __future__ import annotations
@@ -176,66 +177,39 @@ def identification_traces(identify: Any) -> tuple[dict[str, list[IdentTrace]], l
     return out, notes
 
 
-def experiment_traces(plant: Any, experiments: Any) -> tuple[dict[str, list[ExperimentTrace]], list[str]]:
-    """Re-simulate the first run (same seed, gains, settings) of every collision and trajectory
-    experiment per architecture, for the time-series figure.
+def experiment_traces(experiments: Any) -> tuple[dict[str, list[ExperimentTrace]], list[str]]:
+    """The stored first run of every collision and trajectory experiment per architecture, for
+    the time-series figure.
 
-    The experiments JSON stores metrics only; the emulator is deterministic, so the first
-    run is reproduced from the settings it records (gains, emulator config, gap, duration).
+    Each result carries the signals of its first run (``trace``: ``t``, ``F``, ``F_des``, ``xp``,
+    decimated by the experiment); they are drawn as they are, nothing is re-simulated.  rb
+    holds its micro, so its ``xp`` is not drawn.
+
+    Returns
+    -------
+    traces : dict experiment key -> list of ExperimentTrace
+    notes : list of str
+        Results without a usable trace (an experiments file of an older mmtool), not drawn.
     """
-    from ..emulator.experiments.common import in_contact_state
-    from ..emulator.experiments.trajectory import force_trajectory
-    from ..emulator.controllers import make_controller
-    from ..emulator.plant import AxisEmulator, EmulatorConfig, State
-    from ..models import Plant
-
     d = as_dict(experiments) or {}
     res = d.get("results", {})
-    axis = d.get("axis", "x")
-    notes: list[str] = []
-    if plant is None:
-        return {}, ["no plant: experiment time series not re-simulated"]
-    p = plant if isinstance(plant, Plant) else Plant.from_dict(as_dict(plant), source="plant")
-    if axis not in p.axes:
-        return {}, [f"plant has no axis {axis!r}: experiment time series not re-simulated"]
-    ax = p.axis(axis)
     out: dict[str, list[ExperimentTrace]] = {}
+    lacking: list[str] = []
     for key in ("collision_inside", "collision_outside", "trajectory"):
         for arch in [a for a in ARCHS if a in res.get(key, {})]:
-            r = res[key][arch]
-            st = r.get("settings", {})
-            runs = r.get("runs", [])
-            if not runs or "gains" not in st:
+            tr = res[key][arch].get("trace") or {}
+            sig = {k: np.asarray(tr.get(k) or [], dtype=float) for k in ("t", "F", "F_des", "xp")}
+            n = sig["t"].size
+            if n == 0 or any(sig[k].size != n for k in ("F", "F_des")) or sig["xp"].size not in (0, n):
+                lacking.append(f"{key} {arch}")
                 continue
-            cfgd = dict(st.get("config", {}))
-            if cfgd.get("macro_v_max", 0) is None:
-                cfgd["macro_v_max"] = math.inf
-            try:
-                cfg = EmulatorConfig(**cfgd)
-            except TypeError as e:
-                notes.append(f"{key} {arch}: emulator settings not understood ({e}); not re-simulated")
-                continue
-            gains = {k: (math.inf if v is None else v) for k, v in st["gains"].items()}
-            emu = AxisEmulator(ax, cfg)
-            seed = int(runs[0].get("seed", 0))
-            if key.startswith("collision"):
-                ctrl = make_controller(arch, gains, dt=cfg.dt, F_des=float(r["F_des"]), xp_des=0.0)
-                rec = emu.run(ctrl, float(r["duration"]), surface=float(r["gap"]),
-                              initial=State(xM=0.0, xa=0.0, xp=0.0), seed=seed)
-                Fd = np.full(np.shape(rec.t), float(r["F_des"]))
-            else:
-                init, surface = in_contact_state(ax, float(st["low"]))
-                n = int(round(float(st["duration"]) / cfg.dt))
-                t = np.arange(n) * cfg.dt
-                Fd = force_trajectory(t, low=float(st["low"]), high=float(st["high"]), hold=float(st["hold"]),
-                                      transition=float(st["transition"]), start=float(st["start"]))
-                ctrl = make_controller(arch, gains, dt=cfg.dt, F_des=Fd, xp_des=0.0)
-                rec = emu.run(ctrl, float(st["duration"]), surface=surface, initial=init, seed=seed)
-            t = np.asarray(rec.t)
-            F = np.asarray(rec.measured["F"])
-            Fd = np.asarray(Fd)[: t.size] if np.size(Fd) >= t.size else np.resize(Fd, t.size)
-            xp = None if arch == "rb" else np.asarray(rec.measured["xp"])
-            out.setdefault(key, []).append(ExperimentTrace(arch=arch, t=t, F=F, F_des=Fd, xp=xp))
+            xp = None if arch == "rb" or sig["xp"].size == 0 else sig["xp"]
+            out.setdefault(key, []).append(ExperimentTrace(arch=arch, t=sig["t"], F=sig["F"], F_des=sig["F_des"],
+                                                           xp=xp))
+    notes = []
+    if lacking:
+        notes.append(f"the experiments file stores no time series for {', '.join(lacking)} (written by an older "
+                     f"mmtool?): not shown; rerun mmtool experiment ... --json to store them")
     return out, notes
 
 
@@ -389,11 +363,11 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
             add("experiments: bandwidth", bandwidth_experiment_figure, exd)
         if any(k in res for k in ("collision_inside", "collision_outside", "trajectory", "peg-in-hole")):
             add("experiments: runs", experiment_runs_figure, exd)
-            xtr, xnotes = experiment_traces(plant, exd)
+            xtr, xnotes = experiment_traces(exd)
             missing.extend(xnotes)
             if xtr:
                 add("experiments: time series", experiment_traces_figure, xtr,
-                    title="Experiments: first run of each architecture, re-simulated (same seed and settings)")
+                    title="Experiments: first run of each architecture (measured signals stored by the experiment)")
         if exd.get("table"):
             add("comparison table", comparison_table_figure, exd["table"])
         elif not res:

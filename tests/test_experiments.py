@@ -272,9 +272,11 @@ def test_collision_runs_for_every_architecture_deterministically():
         assert 0 < run.t_contact <= run.t_force <= 1.0 and run.force_rmse > 0
         assert run.impact_velocity > 0
         res[arch] = r
-    tr = res["rb"].trace  # first run, decimated to 5 ms for plots
-    assert len(tr["t"]) == 200 and tr["t"][1] == pytest.approx(5e-3) and set(tr["F_des"]) == {20.0}
-    assert max(tr["F"]) == pytest.approx(res["rb"].runs[0].max_force, abs=0.5)
+    tr = res["rb"].trace  # first run, every TRACE_EVERY = 2nd sample (2 ms), the signals the report draws
+    assert set(tr) == {"t", "F", "F_des", "xp"} and all(len(v) == 500 for v in tr.values())
+    assert tr["t"][1] == pytest.approx(2e-3) and set(tr["F_des"]) == {20.0}
+    for a in GAINS:  # the drawn impact peak is the run's (within 1 %)
+        assert max(res[a].trace["F"]) == pytest.approx(res[a].runs[0].max_force, rel=0.01)
     again = collision_experiment(AX, "lf", GAINS["lf"], gap=2e-3, runs=2, seed=3, duration=1.0)
     assert again.to_dict() == res["lf"].to_dict()
     json.dumps(res["unified"].to_dict())

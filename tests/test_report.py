@@ -124,3 +124,55 @@ def test_cli_report_errors(tmp_path, args, code, message):
     assert message in res.output
     assert "Traceback" not in res.output
     assert len(res.output.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def experiments() -> dict:
+    """Short collision and trajectory experiments (unified and rb) as their JSON document."""
+    from mmtool.emulator.experiments.collision import collision_experiment
+    from mmtool.emulator.experiments.trajectory import trajectory_experiment
+
+    ax = default_plant().axis("x")
+    res: dict = {}
+    for arch, g in GAINS.items():
+        res.setdefault("collision_inside", {})[arch] = collision_experiment(ax, arch, g, runs=1, duration=0.6)
+        res.setdefault("trajectory", {})[arch] = trajectory_experiment(ax, arch, g, runs=1, cycles=1, hold=0.3)
+    return {"axis": "x", "results": {k: {a: r.to_dict() for a, r in per.items()} for k, per in res.items()}}
+
+
+def _no_emulator(monkeypatch):
+    from mmtool.emulator.plant import AxisEmulator
+
+    def boom(*a, **kw):
+        raise AssertionError("the report must not simulate")
+
+    monkeypatch.setattr(AxisEmulator, "run", boom)
+
+
+def test_experiment_time_series_are_the_stored_traces(experiments, monkeypatch):
+    from mmtool.reports.pdf import experiment_traces
+
+    _no_emulator(monkeypatch)
+    traces, notes = experiment_traces(experiments)
+    assert notes == [] and set(traces) == {"collision_inside", "trajectory"}
+    for key, trs in traces.items():
+        assert [tr.arch for tr in trs] == ["unified", "rb"]
+        for tr in trs:
+            stored = experiments["results"][key][tr.arch]["trace"]
+            assert tr.t.tolist() == stored["t"] and tr.F.tolist() == stored["F"]
+            assert tr.F_des.tolist() == stored["F_des"]
+            assert tr.xp is None if tr.arch == "rb" else tr.xp.tolist() == stored["xp"]
+    data, r = render_report(experiments=experiments)  # no plant needed for the experiments pages
+    assert "experiments: time series" in r.titles and pdf_pages(data) == r.pages
+
+
+def test_experiments_without_traces_are_named_not_simulated(experiments, monkeypatch):
+    _no_emulator(monkeypatch)
+    old = json.loads(json.dumps(experiments))
+    for per in old["results"].values():
+        for d in per.values():
+            d.pop("trace")
+    _, r = render_report(plant=default_plant(), experiments=old)
+    assert "experiments: time series" not in r.titles and "experiments: runs" in r.titles
+    note = next(m for m in r.missing if "no time series" in m)
+    assert "collision_inside unified" in note and "trajectory rb" in note and "rerun mmtool experiment" in note

@@ -52,7 +52,9 @@ _COLLISION_METRICS = ("t_contact", "t_force", "t_force_settled", "force_rmse", "
 
 @dataclass(frozen=True)
 class CollisionResult:
-    """Collision with a surface ``gap`` away; per-run metrics and their summaries."""
+    """Collision with a surface ``gap`` away; per-run metrics, their summaries, and the signals
+    of the first run the report draws (``trace``: ``t``, ``F``, ``F_des``, ``xp``, every
+    :data:`~mmtool.emulator.experiments.common.TRACE_EVERY`-th sample)."""
 
     arch: str
     gap: float

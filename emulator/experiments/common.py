@@ -17,8 +17,8 @@ from ...errors import OptionError, UnstableError
 from ...models import AxisPlant
 from ..plant import AxisEmulator, EmulatorConfig, State
 
-__all__ = ["DEFAULT_CONFIG", "MetricSettings", "Summary", "noise_seeds", "check_positive", "in_contact_state",
-           "decimated_trace", "run_checked"]
+__all__ = ["DEFAULT_CONFIG", "TRACE_EVERY", "MetricSettings", "Summary", "noise_seeds", "check_positive",
+           "in_contact_state", "decimated_trace", "run_checked"]
 
 #: Emulator options used by the experiments unless given: 1 kHz controller, force sensor
 #: noise 0.05 N, micro position sensor noise 1 um (one noise seed per repetition).
@@ -119,13 +119,34 @@ def in_contact_state(plant: AxisPlant, force: float) -> tuple[State, float]:
     return State(xM=0.0, xa=xa, xp=0.0), -force / ke
 
 
-def decimated_trace(rec, F_des, every: int = 5) -> dict[str, tuple[float, ...]]:
-    """Decimated measured traces of a run (for plots): ``t``, ``F``, ``F_des``, ``xp``, ``xM``."""
+#: Every how many controller samples the stored traces keep one (:func:`decimated_trace`): 2, i.e.
+#: 2 ms at the default 1 kHz.  The report draws them as they are; at this rate the drawn force
+#: peaks are within 0.5 % of the full-rate record, while every 5th sample cut the impact peak of
+#: a stiff collision by over 5 %.
+TRACE_EVERY = 2
+
+
+def decimated_trace(rec, F_des, every: int = TRACE_EVERY) -> dict[str, tuple[float, ...]]:
+    """The signals the report draws of one run, every ``every``-th sample.
+
+    Parameters
+    ----------
+    rec : mmtool.emulator.plant.Recording
+        The emulator's record of the run.
+    F_des : float or array
+        Desired force [N] (a constant or one value per sample).
+    every : int
+        Keep every ``every``-th sample (from the first).
+
+    Returns
+    -------
+    dict
+        ``t`` [s], measured ``F`` [N], ``F_des`` [N], measured ``xp`` [m], equal lengths.
+    """
     sl = slice(None, None, max(1, int(every)))
     Fd = np.broadcast_to(np.asarray(F_des, dtype=float), rec.t.shape)
     return {"t": tuple(rec.t[sl].tolist()), "F": tuple(rec.measured["F"][sl].tolist()),
-            "F_des": tuple(Fd[sl].tolist()), "xp": tuple(rec.measured["xp"][sl].tolist()),
-            "xM": tuple(rec.measured["xM"][sl].tolist())}
+            "F_des": tuple(Fd[sl].tolist()), "xp": tuple(rec.measured["xp"][sl].tolist())}
 
 
 def run_checked(emu: AxisEmulator, ctrl, duration: float, *, what: str, arch: str,

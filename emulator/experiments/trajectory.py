@@ -39,7 +39,9 @@ class TrajectoryRun:
 
 @dataclass(frozen=True)
 class TrajectoryResult:
-    """Force-trajectory metrics per run, summaries, and decimated traces of the first run."""
+    """Force-trajectory metrics per run, summaries, and the signals of the first run the report
+    draws (``trace``: ``t``, ``F``, ``F_des``, ``xp``, every
+    :data:`~mmtool.emulator.experiments.common.TRACE_EVERY`-th sample)."""
 
     arch: str
     runs: tuple[TrajectoryRun, ...]
