@@ -772,7 +772,7 @@ def run_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Identify -> tune (unified, lf, rb) -> experiments -> report, in one command."""
-    from .reports.pipeline import run_pipeline
+    from .pipeline import run_pipeline
 
     with progress_renderer(True if quiet else None) as progress:
         r = run_pipeline(manifest, out, quick=quick, jobs=jobs, axis=axis, seed=seed, lf_method=lf_method,

@@ -266,7 +266,7 @@ def test_interrupted_run_keeps_previous_outputs(setup, tmp_path, monkeypatch):
     complete, every file of an earlier run that the run had not reached yet is untouched."""
     import mmtool.tuning.weightloop as weightloop
     from mmtool.io import load_plant
-    from mmtool.reports.pipeline import OUTPUT_FILES
+    from mmtool.pipeline import OUTPUT_FILES
 
     out = tmp_path / "out"
     out.mkdir()

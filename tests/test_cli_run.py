@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from mmtool.cli import app
 from mmtool.io import load_plant
-from mmtool.reports.pipeline import OUTPUT_FILES, run_pipeline
+from mmtool.pipeline import OUTPUT_FILES, run_pipeline
 
 MANIFEST = Path(__file__).resolve().parents[1] / "data" / "default" / "manifest.toml"
 runner = CliRunner()

@@ -1,5 +1,9 @@
 """``mmtool run``: identify -> tune (three architectures) -> experiments -> report, in one call.
 
+The orchestrator sits between the CLI and :mod:`mmtool.reports`: it runs the stages
+(:mod:`mmtool.sysid`, :mod:`mmtool.tuning`, :mod:`mmtool.emulator`) and hands their results
+to the report, which only draws.
+
 :func:`run_pipeline` writes into one folder, each file atomically and as soon as its stage
 is done (an interruption leaves the files of the finished stages intact):
 
@@ -36,8 +40,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..errors import OptionError, PlantError
-from ..progress import Progress, report
+from .errors import OptionError, PlantError
+from .progress import Progress, report
 
 __all__ = ["RunResult", "run_pipeline", "OUTPUT_FILES", "ARCHS"]
 
@@ -125,11 +129,11 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     PlantError, DataError, ...
         From the stages (the manifest, a recording, the tuner...).
     """
-    from ..emulator.experiments.runner import EXPERIMENTS, run_experiments
-    from ..io import atomic_write_text, write_json
-    from ..sysid.manifest import identify_manifest
-    from ..tuning.weightloop import tune
-    from .pdf import build_report
+    from .emulator.experiments.runner import EXPERIMENTS, run_experiments
+    from .io import atomic_write_text, write_json
+    from .reports.pdf import build_report
+    from .sysid.manifest import identify_manifest
+    from .tuning.weightloop import tune
 
     if lf_method not in ("manual", "hinf"):
         raise OptionError(f"--lf-method: must be manual or hinf, got {lf_method!r}")
