@@ -12,11 +12,13 @@ import pytest
 
 from mmtool.architectures.registry import check_gains
 from mmtool.emulator.controllers import make_controller
-from mmtool.emulator.experiments import (PAPER, BandwidthResult, CollisionResult, _Resumable, _state_at,
-                                         bandwidth_experiment, collision_experiment,
-                                         collision_metrics, comparison_table, force_trajectory,
-                                         in_contact_state, load_gains_file, peg_in_hole_experiment,
-                                         trajectory_experiment, trajectory_metrics, Summary)
+from mmtool.emulator.experiments.bandwidth import BandwidthResult, bandwidth_experiment
+from mmtool.emulator.experiments.collision import CollisionResult, collision_experiment, collision_metrics
+from mmtool.emulator.experiments.common import Summary, in_contact_state
+from mmtool.emulator.experiments.comparison import PAPER, comparison_table
+from mmtool.emulator.experiments.gains_file import load_gains_file
+from mmtool.emulator.experiments.peg_in_hole import _Resumable, _state_at, peg_in_hole_experiment
+from mmtool.emulator.experiments.trajectory import force_trajectory, trajectory_experiment, trajectory_metrics
 from mmtool.emulator.metrics import (cutoff_hz, first_time, quintic, relative_improvement, rmse,
                                      settling_time, spiral)
 from mmtool.emulator.plant import AxisEmulator, EmulatorConfig
@@ -270,9 +272,11 @@ def test_collision_runs_for_every_architecture_deterministically():
         assert 0 < run.t_contact <= run.t_force <= 1.0 and run.force_rmse > 0
         assert run.impact_velocity > 0
         res[arch] = r
-    tr = res["rb"].trace  # first run, decimated to 5 ms for plots
-    assert len(tr["t"]) == 200 and tr["t"][1] == pytest.approx(5e-3) and set(tr["F_des"]) == {20.0}
-    assert max(tr["F"]) == pytest.approx(res["rb"].runs[0].max_force, abs=0.5)
+    tr = res["rb"].trace  # first run, every TRACE_EVERY = 2nd sample (2 ms), the signals the report draws
+    assert set(tr) == {"t", "F", "F_des", "xp"} and all(len(v) == 500 for v in tr.values())
+    assert tr["t"][1] == pytest.approx(2e-3) and set(tr["F_des"]) == {20.0}
+    for a in GAINS:  # the drawn impact peak is the run's (within 1 %)
+        assert max(res[a].trace["F"]) == pytest.approx(res[a].runs[0].max_force, rel=0.01)
     again = collision_experiment(AX, "lf", GAINS["lf"], gap=2e-3, runs=2, seed=3, duration=1.0)
     assert again.to_dict() == res["lf"].to_dict()
     json.dumps(res["unified"].to_dict())
