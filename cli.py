@@ -593,7 +593,8 @@ def hinfstruct_cmd(
     """Static output feedback H-infinity synthesis u = K y for one problem of a COMPleib-style file."""
     from .errors import OptionError
     from .io import read_json, write_json
-    from .tuning.structured import hinfstruct, load_sof_problems
+    from .tuning.compleib import load_sof_problems
+    from .tuning.hinfstruct import hinfstruct
 
     if starts < 1:
         raise OptionError(f"--starts={starts}: need at least 1 start")

@@ -1,7 +1,7 @@
 """Tunable parameters: a value with bounds, a ``fixed`` flag and optional log scaling.
 
 A :class:`TunableParam` is what a controller block is made of: the H-infinity tuner
-(:mod:`mmtool.tuning.structured`) varies the free ones, every other consumer (the LTI
+(:mod:`mmtool.tuning.hinfstruct`) varies the free ones, every other consumer (the LTI
 controller, the discretized export, the emulator's controller) reads their values.
 See ``docs/architectures.md``.
 """

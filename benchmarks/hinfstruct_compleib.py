@@ -29,7 +29,9 @@ from mmtool.tuning.hinfnorm import hinf_norm, hinf_norm_bisection
 from mmtool.architectures.blocks import PDT1, Gain
 from mmtool.architectures.controller import Controller
 from mmtool.architectures.params import TunableParam
-from mmtool.tuning.structured import GeneralizedPlant, closed_loop_norm, hinfstruct, load_sof_problems
+from mmtool.tuning.compleib import load_sof_problems
+from mmtool.tuning.generalized import GeneralizedPlant, closed_loop, closed_loop_norm
+from mmtool.tuning.hinfstruct import hinfstruct
 
 ROOT = Path(__file__).resolve().parents[1]
 FILE = ROOT.parent / "shared" / "benchmarks" / "sof_compleib.json"
@@ -118,7 +120,6 @@ def part2() -> None:
         init = w.values
     print(f"15 warm solves: {tot:.2f} s in total (Nelder-Mead baseline {tot_nm:.2f} s)")
     hn = weightloop_plant(40000.0, 2 * np.pi * 3.0)
-    from mmtool.tuning.structured import closed_loop
     Kss = ctrl.to_ss(init)
     cl = closed_loop(hn.partition(), (Kss.A, Kss.B, Kss.C, Kss.D))
     t0 = time.perf_counter()

@@ -16,7 +16,7 @@ import time
 
 from mmtool.models import default_plant
 from mmtool.tuning.synthesis import controller_structure, generalized_plant
-from mmtool.tuning.structured import hinfstruct
+from mmtool.tuning.hinfstruct import hinfstruct
 from mmtool.tuning.weightloop import tune
 
 

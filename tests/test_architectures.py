@@ -122,7 +122,7 @@ def test_generalized_plant_channels(arch):
 def test_structured_controller_matches_the_independent_one(arch):
     """The tunable structure handed to hinfstruct, at the gains' values, and the fixed LTI
     controller give the same closed-loop norm."""
-    from mmtool.tuning.structured import closed_loop_norm
+    from mmtool.tuning.generalized import closed_loop_norm
 
     th = get(arch).values(GAINS[arch])
     ctrl = controller_structure(arch, init=th)

@@ -43,7 +43,8 @@ from mmtool.sysid.lowpass2 import identify_lowpass2
 from mmtool.sysid.simulate import lsim_ct
 from mmtool.sysid.experiment import Experiment
 from mmtool.sysid.srivc import srivc
-from mmtool.tuning.structured import GeneralizedPlant, hinfstruct
+from mmtool.tuning.generalized import GeneralizedPlant
+from mmtool.tuning.hinfstruct import hinfstruct
 from mmtool.tuning.weightloop import tune
 
 runner = CliRunner()

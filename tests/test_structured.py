@@ -15,8 +15,10 @@ from mmtool.tuning.hinfnorm import hinf_norm
 from mmtool.architectures.blocks import PDT1, PID, Gain, StaticGain, UserBlock
 from mmtool.architectures.controller import Controller
 from mmtool.architectures.params import TunableParam
-from mmtool.tuning.structured import (GeneralizedPlant, _Objective, _Problem, _Transform, closed_loop,
-                                      closed_loop_norm, hinfstruct, load_sof_problems)
+from mmtool.tuning.compleib import load_sof_problems
+from mmtool.tuning.generalized import GeneralizedPlant, closed_loop, closed_loop_norm
+from mmtool.tuning.hinfstruct import _Objective, _Problem, hinfstruct
+from mmtool.tuning.transform import BoundedTransform
 
 s = control.tf("s")
 
@@ -112,7 +114,7 @@ def test_casadi_gradient_matches_finite_differences():
     gp = siso_plant()
     ctrl = pdt1_controller(T_fixed=False, k=2.0, c=0.1)
     prob = _Problem([gp], ctrl)
-    tr = _Transform(ctrl.free)
+    tr = BoundedTransform(ctrl.free)
     obj = _Objective(prob, tr, -0.05)
     obj.phase = 2
     x = tr.to_x(np.array([2.0, 0.1, 0.05]))
@@ -131,7 +133,7 @@ def test_casadi_gradient_matches_finite_differences():
 def test_transform_respects_bounds_and_round_trips():
     ps = [TunableParam("a", 0.3, -1.0, 2.0), TunableParam("b", 5.0, lower=1.0), TunableParam("c", -4.0, upper=0.0),
           TunableParam("d", 0.01, lower=1e-4, upper=1.0, log=True), TunableParam("e", 7.0), TunableParam("f", 2.0, log=True)]
-    tr = _Transform(ps)
+    tr = BoundedTransform(ps)
     v0 = np.array([p.value for p in ps])
     v, dv = tr.to_v(tr.to_x(v0))
     np.testing.assert_allclose(v, v0, rtol=1e-12)

@@ -2,7 +2,7 @@
 
 The controller is the one the architecture specification derives
 (:meth:`mmtool.architectures.spec.Architecture.matrices`); the loop is closed with the
-lower LFT of :func:`mmtool.tuning.structured.closed_loop`.  Signals and signs:
+lower LFT of :func:`mmtool.tuning.generalized.closed_loop`.  Signals and signs:
 ``docs/conventions.md``.
 """
 
@@ -16,7 +16,7 @@ from ..architectures.registry import get
 from ..architectures.spec import Architecture
 from ..models import AxisPlant
 from .plant import PLANT_INPUTS, physical_plant
-from .structured import closed_loop as lft
+from .generalized import closed_loop as lft
 
 __all__ = ["CLOSED_LOOP_OUTPUTS", "closed_loop_matrices", "closed_loop"]
 

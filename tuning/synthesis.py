@@ -22,7 +22,7 @@ from ..architectures.registry import get
 from ..architectures.spec import Architecture, GainKey
 from ..models import AxisPlant
 from .plant import PLANT_INPUTS, physical_plant
-from .structured import closed_loop as lft
+from .generalized import closed_loop as lft
 
 __all__ = ["SynthesisPlant", "synthesis_plant", "generalized_plant", "T_FILTER_BOUNDS", "controller_structure"]
 
@@ -119,10 +119,10 @@ def synthesis_plant(axis: AxisPlant, arch: str | Architecture, weights) -> Synth
 
 
 def generalized_plant(axis: AxisPlant, arch: str | Architecture, weights):
-    """:func:`synthesis_plant` as a :class:`mmtool.tuning.structured.GeneralizedPlant`."""
+    """:func:`synthesis_plant` as a :class:`mmtool.tuning.generalized.GeneralizedPlant`."""
     import control
 
-    from .structured import GeneralizedPlant
+    from .generalized import GeneralizedPlant
 
     sp = synthesis_plant(axis, arch, weights)
     return GeneralizedPlant(P=control.ss(sp.A, sp.B, sp.C, sp.D), nw=sp.nw, nu=sp.nu)

@@ -347,7 +347,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     InfeasibleError
         No ``w_co,F`` in the range reaches ``gamma < 1``.
     """
-    from .structured import hinfstruct
+    from .hinfstruct import hinfstruct
 
     spec = get(arch)
     t0 = time.perf_counter()

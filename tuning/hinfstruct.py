@@ -1,0 +1,501 @@
+"""Fixed-structure H-infinity synthesis: the multistart nonsmooth optimizer ``hinfstruct``.
+
+A :class:`~mmtool.architectures.controller.Controller` is a sum of tunable
+:mod:`~mmtool.architectures.blocks`, each placed from
+some measurements ``y`` to some controls ``u``.  A
+:class:`~mmtool.tuning.generalized.GeneralizedPlant` ``P`` has inputs ``[w; u]`` and outputs
+``[z; y]``; the controller closes ``u = K y`` (lower LFT) and :func:`hinfstruct` minimizes the worst case over
+several plants of ``||T_zw||_inf`` subject to closed-loop stability with a
+margin (spectral abscissa ``<= abscissa_max``).
+
+Method
+------
+Apkarian & Noll (2006) minimize the nonsmooth function
+``f(theta) = max_i ||T_zw,i(theta)||_inf`` directly.  Here the same function is
+minimized by BFGS with a weak-Wolfe line search, which Lewis & Overton show to
+work on nonsmooth, locally Lipschitz functions (the method of HIFOO):
+
+* ``f`` is evaluated exactly (SLICOT AB13DD, :func:`~mmtool.tuning.hinfnorm.hinf_norm`),
+  which also gives the peak frequency ``w*``;
+* its gradient is that of ``sigma_max(T(j w*))``: ``Re(u1^H dT v1)`` with the
+  top singular vectors, chained through the derivatives of the closed-loop
+  matrices ``(A_cl, B_cl, C_cl, D_cl)`` with respect to the parameters, which
+  casadi forms symbolically from the lower LFT;
+* stability with margin: phase 1 minimizes the spectral abscissa from an
+  unstable start (gradient ``Re(v_l^H dA v_r / v_l^H v_r)``), phase 2 minimizes
+  the exact penalty ``f + mu max(0, alpha - abscissa_max)``, with ``f = inf``
+  once the loop is unstable (the line search backs off); ``mu`` is raised if
+  the result violates the margin;
+* bounds and log scaling by the MINUIT / lmfit variable transformations
+  (``sin`` for two-sided bounds, ``sqrt(x^2 + 1) - 1`` for one-sided), so the
+  optimizer runs unconstrained (:mod:`~mmtool.tuning.transform`);
+* multistart: the initial values (or ``init``) plus seeded random starts;
+* polish (the epigraph form of Apkarian & Noll on an adaptive frequency set): from the
+  BFGS point, a trust-region SQP linearizes every local peak of ``sigma_max`` within 50 %
+  of the worst (found on a modal frequency grid and refined) for every plant, and the
+  rightmost closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t,
+  alpha_i + h_i d <= abscissa_max`` (casadi ``conic`` with HiGHS; damped-BFGS Hessian of the
+  Lagrangian) and accepts a step only if the exact AB13DD norm decreases.  This settles
+  optima with several equal peaks, where BFGS alone stalls (:mod:`~mmtool.tuning.polish`).
+
+Unbounded parameters are scaled by the magnitude of their initial value: start values of
+the right order of magnitude (e.g. a gain of 1e-4 given as 1e-4, not 0) matter.
+
+The returned ``gamma`` is recomputed with AB13DD on a closed loop rebuilt in
+numpy from :meth:`Controller.to_ss` (independent of the casadi expressions).
+
+References
+----------
+P. Apkarian and D. Noll, "Nonsmooth H-infinity synthesis", IEEE Trans.
+Automatic Control 51(1), 71-86, 2006.
+A. S. Lewis and M. L. Overton, "Nonsmooth optimization via quasi-Newton
+methods", Math. Programming 141, 135-163, 2013.
+J. V. Burke, D. Henrion, A. S. Lewis and M. L. Overton, "HIFOO - a MATLAB
+package for fixed-order controller design and H-infinity optimization", IFAC
+ROCOND 2006.
+F. James, "MINUIT Function Minimization and Error Analysis", CERN D506 (bounded
+parameter transformations).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..architectures.controller import Controller
+from ..errors import OptionError, UnstableError
+from ..progress import report
+from .derivatives import abscissa_grad, vec_abcd
+from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
+from .hinfnorm import hinf_norm
+from .polish import minimax_sqp
+from .transform import BoundedTransform
+
+__all__ = ["HinfstructResult", "hinfstruct"]
+
+
+@dataclass(frozen=True)
+class HinfstructResult:
+    """Result of :func:`hinfstruct`.
+
+    Attributes
+    ----------
+    values : dict
+        Every parameter's value (tuned and fixed), by name, SI units.
+    gamma : float
+        Exact worst-case ``||T_zw||_inf`` over the plants (AB13DD on the
+        rebuilt closed loop); meaningful only if ``stable``.
+    gammas : tuple of float
+        Exact norm per plant.
+    stable : bool
+        Every closed loop is stable.
+    abscissa : float
+        Worst spectral abscissa of the closed loops [1/s].
+    abscissa_max : float
+        The required margin; ``margin_met`` says if ``abscissa <= abscissa_max``
+        (relative tolerance 1e-6).
+    peak_hz : float
+        Peak frequency of the worst plant [Hz].
+    iterations : int
+        BFGS iterations of the best start.
+    seconds : float
+        Wall time of the whole call [s].
+    message : str
+        How the best start ended.
+    starts : tuple of float
+        Final objective of every start (``inf`` for a start that never stabilized).
+    """
+
+    values: dict[str, float]
+    gamma: float
+    gammas: tuple[float, ...]
+    stable: bool
+    abscissa: float
+    abscissa_max: float
+    margin_met: bool
+    peak_hz: float
+    iterations: int
+    seconds: float
+    message: str
+    starts: tuple[float, ...]
+    controller: Controller = field(repr=False, compare=False)
+
+    def controller_ss(self):
+        """The tuned controller as a ``control.StateSpace``."""
+        return self.controller.to_ss(self.values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"values": dict(self.values), "gamma": self.gamma, "gammas": list(self.gammas),
+                "stable": self.stable, "abscissa": self.abscissa, "abscissa_max": self.abscissa_max,
+                "margin_met": self.margin_met, "peak_hz": self.peak_hz, "iterations": self.iterations,
+                "seconds": self.seconds, "message": self.message, "starts": list(self.starts)}
+
+
+class _Problem:
+    """Numerical closed-loop matrices and their parameter derivatives for all plants (casadi)."""
+
+    def __init__(self, plants: Sequence[GeneralizedPlant], controller: Controller,
+                 values: Mapping[str, float] | None = None):
+        import casadi as ca
+
+        self.controller = controller
+        self.free_idx = [k for k, p in enumerate(controller.params) if not p.fixed]
+        fixed_values = controller.values(values)
+        nf = len(self.free_idx)
+        xs = ca.SX.sym("theta", nf)
+        th = []
+        j = 0
+        for k, p in enumerate(controller.params):
+            if p.fixed:
+                th.append(ca.SX(fixed_values[p.name]))
+            else:
+                th.append(xs[j])
+                j += 1
+        theta = ca.vertcat(*th) if th else ca.SX(0, 1)
+        K = controller.ss(theta)
+        self.plants = plants
+        self.parts = [p.partition() for p in plants]
+        self.funcs = []
+        self.shapes = []
+        for parts in self.parts:
+            Acl, Bcl, Ccl, Dcl = closed_loop(parts, K)
+            mats = [ca.SX(M) for M in (Acl, Bcl, Ccl, Dcl)]
+            vec = ca.vertcat(*[ca.vec(M) for M in mats])
+            jac = ca.jacobian(vec, xs)
+            self.funcs.append(ca.Function("cl", [xs], [vec, jac]))
+            self.shapes.append([M.shape for M in mats])
+
+    def matrices(self, v: np.ndarray) -> list[tuple[list[np.ndarray], np.ndarray]]:
+        out = []
+        for f, shapes in zip(self.funcs, self.shapes):
+            vec, jac = f(v)
+            vec = np.asarray(vec).ravel()
+            jac = np.asarray(jac)
+            mats, off = [], 0
+            for r, c in shapes:
+                mats.append(vec[off:off + r * c].reshape(c, r).T)  # casadi vec is column-major
+                off += r * c
+            out.append((mats, jac))
+        return out
+
+
+def _norm_grad(mats: list[np.ndarray]) -> tuple[float, float, np.ndarray | None]:
+    """Exact norm, peak frequency [rad/s] and d sigma_max / d(vec of A, B, C, D) at the peak."""
+    A, B, C, D = mats
+    r = hinf_norm((A, B, C, D), tol=1e-8)
+    g, w = r.gamma, r.peak_w
+    if not math.isfinite(g):
+        return g, w, None
+    n = A.shape[0]
+    if math.isfinite(w):
+        X = np.linalg.solve(1j * w * np.eye(n) - A, B)       # R B
+        T = C @ X + D
+    else:
+        X = None
+        T = D.astype(complex)
+    U, S, Vh = np.linalg.svd(T)
+    u, v = U[:, 0], np.conj(Vh[0])
+    GD = np.real(np.outer(np.conj(u), v))
+    if X is None:
+        return g, w, vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
+    a = X @ v                                                # R B v
+    bh = np.linalg.solve((1j * w * np.eye(n) - A).T, C.T @ np.conj(u))  # (u^H C R)^T
+    GA = np.real(np.outer(bh, a))
+    GB = np.real(np.outer(bh, v))
+    GC = np.real(np.outer(np.conj(u), a))
+    return g, w, vec_abcd(GA, GB, GC, GD)
+
+
+class _Objective:
+    """phase 1: max abscissa; phase 2: max_i gamma_i + mu * max(0, alpha - abscissa_max)."""
+
+    def __init__(self, prob: _Problem, tr: BoundedTransform, abscissa_max: float):
+        self.prob, self.tr, self.amax = prob, tr, abscissa_max
+        self.mu = 0.0
+        self.phase = 1
+        self.evals = 0
+
+    def state(self, x: np.ndarray) -> dict[str, Any]:
+        v, dv = self.tr.to_v(x)
+        self.evals += 1
+        res = self.prob.matrices(v)
+        alphas, agrads = [], []
+        for mats, jac in res:
+            a, G = abscissa_grad(mats[0])
+            nA = mats[0].size
+            full = np.zeros(jac.shape[0])
+            full[:nA] = G.T.ravel()
+            alphas.append(a)
+            agrads.append((full @ jac) * dv)
+        k = int(np.argmax(alphas))
+        st = {"v": v, "alpha": alphas[k], "galpha": agrads[k], "res": res, "dv": dv}
+        return st
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, dict[str, Any]]:
+        st = self.state(x)
+        if self.phase == 1:
+            return st["alpha"], st["galpha"], st
+        if not math.isfinite(st["alpha"]) or st["alpha"] >= -1e-9:
+            return math.inf, np.zeros_like(x), st
+        gams, grads, peaks = [], [], []
+        for mats, jac in st["res"]:
+            g, w, gv = _norm_grad(mats)
+            if gv is None:
+                return math.inf, np.zeros_like(x), st
+            gams.append(g)
+            grads.append((gv @ jac) * st["dv"])
+            peaks.append(w)
+        k = int(np.argmax(gams))
+        f, grad = gams[k], grads[k]
+        st.update(gammas=gams, peak_w=peaks[k])
+        viol = st["alpha"] - self.amax
+        if viol > 0:
+            f = f + self.mu * viol
+            grad = grad + self.mu * st["galpha"]
+        return f, grad, st
+
+
+def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -math.inf,
+          stop: Callable[[float, dict], bool] | None = None, ftol: float = 1e-8):
+    """Nonsmooth BFGS with a weak-Wolfe bisection line search (Lewis & Overton 2013).
+
+    Stops on ``f <= f_target``, ``stop(f, state)``, a failed line search, a
+    relative decrease below ``ftol`` over 8 iterations, or ``max_iter``.
+    """
+    x = np.asarray(x0, float).copy()
+    f, g, st = fun(x)
+    n = x.size
+    H = np.eye(n)
+    hist = [f]
+    msg = "maximum number of iterations"
+    it = 0
+    if not math.isfinite(f):
+        return x, f, st, 0, "infinite objective at the start"
+    c1, c2 = 1e-4, 0.9
+    first = True
+    for it in range(1, max_iter + 1):
+        if f <= f_target or (stop is not None and stop(f, st)):
+            msg = "target reached"
+            break
+        gn = float(np.linalg.norm(g))
+        if gn < 1e-14 * max(1.0, abs(f)):
+            msg = "zero gradient"
+            break
+        d = -H @ g
+        gd = float(g @ d)
+        if gd >= 0:  # H lost positive definiteness numerically: restart
+            H = np.eye(n)
+            d = -g
+            gd = -gn * gn
+        # weak Wolfe line search, bisection / doubling
+        lo_t, hi_t, t = 0.0, math.inf, 1.0
+        if first:
+            t = min(1.0, 1.0 / max(gn, 1e-12))
+        ok = False
+        for _ in range(40):
+            xt = x + t * d
+            ft, gt, stt = fun(xt)
+            if not (ft <= f + c1 * t * gd):
+                hi_t = t
+            elif not (float(gt @ d) >= c2 * gd):
+                lo_t = t
+            else:
+                ok = True
+                break
+            t = 0.5 * (lo_t + hi_t) if math.isfinite(hi_t) else 2.0 * lo_t
+            if hi_t - lo_t < 1e-14 * max(1.0, lo_t) and math.isfinite(hi_t):
+                break
+        if not ok:
+            if lo_t > 0:  # Armijo holds at lo_t: take it (typical at a kink)
+                xt = x + lo_t * d
+                ft, gt, stt = fun(xt)
+                t = lo_t
+                if not ft < f:
+                    msg = "line search failed (nonsmooth stationary point)"
+                    break
+            else:
+                msg = "line search failed (nonsmooth stationary point)"
+                break
+        s = xt - x
+        y = gt - g
+        x, f, g, st = xt, ft, gt, stt
+        sy = float(s @ y)
+        if sy > 1e-16 * float(np.linalg.norm(s)) * float(np.linalg.norm(y)) and sy > 0:
+            if first:
+                H = np.eye(n) * (sy / float(y @ y))
+                first = False
+            rho = 1.0 / sy
+            Hy = H @ y
+            H = H - rho * (np.outer(s, Hy) + np.outer(Hy, s)) + (rho * rho * float(y @ Hy) + rho) * np.outer(s, s)
+        hist.append(f)
+        if len(hist) > 8 and hist[-9] - f <= ftol * max(abs(f), 1e-12):
+            msg = "converged (relative decrease < ftol over 8 iterations)"
+            break
+    return x, f, st, it, msg
+
+
+def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller: Controller, *,
+               starts: int = 8, seed: int = 0, abscissa_max: float = -0.05,
+               init: Mapping[str, float] | None = None, max_iter: int = 200,
+               spread: float = 1.0, ftol: float = 1e-8, progress=None) -> HinfstructResult:
+    """Tune a fixed-structure controller: minimize the worst-case ``||T_zw||_inf`` over plants.
+
+    Parameters
+    ----------
+    plants : GeneralizedPlant or sequence of GeneralizedPlant
+        One or several models (worst case over all; same ``nw, nu, ny`` not required,
+        only the same controller dimensions).
+    controller : Controller
+        Tunable structure; its parameters' values are the first start.
+    starts : int, keyword-only
+        Number of starts: the first from ``init`` / the initial values, the others random
+        (seeded) around them.
+    seed : int, keyword-only
+        Seed of the random starts.
+    abscissa_max : float, keyword-only
+        Required stability margin: every closed-loop pole has ``Re <= abscissa_max`` [1/s] (< 0).
+    init : mapping, optional
+        Initial values by parameter name (warm start), overriding the controller's.
+    max_iter : int, keyword-only
+        BFGS iterations per start and phase.
+    spread : float, keyword-only
+        Size of the random perturbation of the starts (decades for log parameters,
+        relative for the others).
+    ftol : float, keyword-only
+        Relative decrease over 8 iterations below which a start stops.
+    progress : callable, optional
+        ``progress(stage, done, total)``, once per start.
+
+    Returns
+    -------
+    HinfstructResult
+        ``gamma`` is the exact worst-case norm of the returned controller.
+
+    Raises
+    ------
+    UnstableError
+        No start found a controller meeting the margin (the message gives the best abscissa).
+    OptionError
+        Bad options.
+    """
+    t0 = time.perf_counter()
+    if isinstance(plants, GeneralizedPlant):
+        plants = [plants]
+    plants = [with_ny(p, controller) for p in plants]
+    if not plants:
+        raise OptionError("plants: give at least one GeneralizedPlant")
+    if starts < 1:
+        raise OptionError(f"starts={starts}: need at least 1 start")
+    if max_iter < 1:
+        raise OptionError(f"max_iter={max_iter}: need at least 1 iteration")
+    if not abscissa_max < 0:
+        raise OptionError(f"abscissa_max={abscissa_max}: the stability margin must be negative (e.g. -0.05 1/s)")
+    values0 = controller.values(init)
+    free = [replace(p, value=values0[p.name]) for p in controller.free]
+    for p in free:
+        if not p.lower <= p.value <= p.upper:
+            raise OptionError(f"init: {p.name}={p.value} lies outside its bounds [{p.lower}, {p.upper}]")
+    if not free:
+        raise OptionError("controller has no free parameter: nothing to tune")
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        threadpool_limits = None
+    limiter = threadpool_limits(limits=1) if threadpool_limits is not None else _nullctx()
+    with limiter:
+        prob = _Problem(plants, controller, values0)
+        tr = BoundedTransform(free)
+        v0 = np.array([p.value for p in free], float)
+        rng = np.random.default_rng(seed)
+        xstarts = [tr.to_x(v0)] + [tr.random_x(rng, v0, spread) for _ in range(starts - 1)]
+        best = None
+        finals = []
+        best_alpha = math.inf
+        for k, xs in enumerate(xstarts):
+            out = _solve_one(prob, tr, xs, abscissa_max, max_iter, ftol)
+            finals.append(out[1])
+            best_alpha = min(best_alpha, out[2]["alpha"])
+            if out[1] < (best[1] if best else math.inf):
+                best = out
+            report(progress, "hinfstruct start", k + 1, starts)
+    if best is None or not math.isfinite(best[1]):
+        raise UnstableError(f"no start found a controller with spectral abscissa <= {abscissa_max} "
+                            f"({starts} starts, seed {seed}; the best reached {best_alpha:.4g} 1/s); give a "
+                            "stabilizing init, more starts, or a smaller margin (modes the controller cannot "
+                            "move, e.g. slow weight poles, count too)")
+    x, f, st, iters, msg = best
+    v, _ = tr.to_v(x)
+    values = dict(values0)
+    for p, val in zip(free, v):
+        values[p.name] = float(val)
+    norms = [closed_loop_norm(p, controller, values) for p in plants]
+    gammas = tuple(r.gamma for r in norms)
+    k = int(np.argmax(gammas))
+    alpha = max(r.abscissa for r in norms)
+    return HinfstructResult(values=values, gamma=float(gammas[k]), gammas=gammas,
+                            stable=all(r.stable for r in norms), abscissa=float(alpha),
+                            abscissa_max=abscissa_max,
+                            margin_met=bool(alpha <= abscissa_max + 1e-6 * abs(abscissa_max)),
+                            peak_hz=float(norms[k].peak_hz), iterations=iters,
+                            seconds=time.perf_counter() - t0, message=msg, starts=tuple(finals),
+                            controller=controller)
+
+
+class _nullctx:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+
+def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float, max_iter: int, ftol: float):
+    """Phase 1 (abscissa below the margin) then phase 2 (penalized norm); returns (x, f, state, iters, msg)."""
+    obj = _Objective(prob, tr, amax)
+    st = obj.state(x0)
+    x = x0
+    iters = 0
+    target = amax - 0.1 * abs(amax) if amax < 0 else amax
+    if st["alpha"] > amax:
+        obj.phase = 1
+        x, a, st, it1, _ = _bfgs(obj, x0, max_iter=max_iter, f_target=target, ftol=1e-10)
+        iters += it1
+        if not a <= amax:
+            return x, math.inf, st, iters, "not stabilized"
+    obj.phase = 2
+    f0, _, st2 = obj(x)
+    if not math.isfinite(f0):
+        return x, math.inf, st, iters, "not stabilized"
+    obj.mu = 10.0 * max(f0, 1e-12) / abs(amax)
+    msg = ""
+    f_prev = math.inf
+    for _ in range(6):
+        # restart BFGS (fresh inverse Hessian) while it still improves, as HIFOO does;
+        # raise the penalty if the margin is violated
+        x, f, st, it2, msg = _bfgs(obj, x, max_iter=max(max_iter - iters, 1), ftol=ftol)
+        iters += it2
+        feasible = st["alpha"] <= amax + 1e-7 * abs(amax)
+        if not feasible:
+            obj.mu *= 10.0
+        elif iters >= max_iter or not f < f_prev - 1e-6 * abs(f_prev) or it2 <= 1:
+            break
+        f_prev = f
+    if st["alpha"] > amax + 1e-7 * abs(amax):
+        return x, math.inf, st, iters, "margin not met"
+    # polish: SQP on the active peaks (handles several equal peaks and an active margin)
+    try:
+        xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol)
+    except np.linalg.LinAlgError:  # e.g. a pole met exactly on a grid frequency: keep the BFGS point
+        xs, fs, its = x, math.inf, 0
+    iters += its
+    if fs < f:
+        f_bfgs = f
+        obj.phase = 2
+        f, _, st = obj(xs)
+        x = xs
+        msg = f"{msg}; SQP polish {f_bfgs:.6g} -> {fs:.6g} in {its} iterations"
+    return x, f, st, iters, msg

@@ -1,0 +1,263 @@
+"""Minimax SQP polish of a fixed-structure H-infinity design.
+
+The epigraph form of Apkarian & Noll on an adaptive frequency set: from a point (the BFGS
+result of :func:`~mmtool.tuning.hinfstruct.hinfstruct`), a trust-region SQP linearizes every
+local peak of ``sigma_max`` within 50 % of the worst (found on a modal frequency grid,
+:func:`_sigma_grid`, and refined, :func:`_peaks`) for every plant, and the rightmost
+closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t, alpha_i + h_i d <=
+abscissa_max`` (casadi ``conic`` with HiGHS; damped-BFGS Hessian of the Lagrangian) and
+accepts a step only if the exact AB13DD norm decreases.  This settles optima with several
+equal peaks, where BFGS alone stalls.
+
+References
+----------
+P. Apkarian and D. Noll, "Nonsmooth H-infinity synthesis", IEEE Trans.
+Automatic Control 51(1), 71-86, 2006.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .derivatives import eig_grads, sigma_max_grad
+from .hinfnorm import hinf_norm
+from .transform import BoundedTransform
+
+if TYPE_CHECKING:
+    from .hinfstruct import _Problem
+
+__all__ = ["minimax_sqp"]
+
+
+def _sigma_grid(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: np.ndarray,
+                modal: tuple | None) -> np.ndarray:
+    """sigma_max(T(j w)) on a grid, vectorized through the modal form when it is well conditioned."""
+    if modal is not None:
+        lam, CV, VB = modal
+        R = 1.0 / (1j * w[:, None] - lam[None, :])                  # (G, n)
+        T = np.einsum("pn,gn,nm->gpm", CV, R, VB) + D[None]
+    else:
+        n = A.shape[0]
+        T = np.stack([C @ np.linalg.solve(1j * wk * np.eye(n) - A, B) + D for wk in w])
+    p, m = T.shape[1:]
+    if p == 1 or m == 1:
+        return np.sqrt(np.sum(np.abs(T.reshape(len(w), -1)) ** 2, axis=1))
+    return np.linalg.svd(T, compute_uv=False)[:, 0]
+
+
+def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 12) -> list[float]:
+    """Frequencies [rad/s] of the local maxima of sigma_max(T(j w)) within ``rel`` of the largest
+    (an "enriched" set of active frequencies, Apkarian & Noll 2006), the exact peak ``w_star`` first;
+    ``inf`` stands for the high-frequency limit (D term)."""
+    A, B, C, D = mats
+    lam, V = np.linalg.eig(A)
+    modal = None
+    if np.linalg.cond(V) < 1e8:
+        modal = (lam, C @ V, np.linalg.solve(V, B))
+    mag = np.abs(lam[np.abs(lam) > 0])
+    lo = max(float(mag.min()) / 30 if mag.size else 1e-3, 1e-6)
+    hi = max(float(mag.max()) * 30 if mag.size else 1e3, 10 * lo)
+    ndec = math.log10(hi / lo)
+    w = np.unique(np.concatenate([[0.0], np.logspace(math.log10(lo), math.log10(hi), int(40 * ndec) + 2),
+                                  np.abs(lam.imag), [w_star] if math.isfinite(w_star) else []]))
+    sv = _sigma_grid(A, B, C, D, w, modal)
+    top = float(sv.max())
+    dnorm = float(np.linalg.norm(D, 2)) if D.size else 0.0
+    cand = []
+    for i in range(len(w)):
+        left = sv[i - 1] if i > 0 else -math.inf
+        right = sv[i + 1] if i + 1 < len(w) else -math.inf
+        if sv[i] >= left and sv[i] >= right and sv[i] >= (1 - rel) * max(top, dnorm):
+            cand.append(i)
+    out: list[tuple[float, float]] = []
+    for i in cand:
+        a, b = (w[i - 1] if i > 0 else w[i]), (w[i + 1] if i + 1 < len(w) else w[i] * 1.1)
+        wk, sk = w[i], sv[i]
+        for _ in range(3):  # zoom in twice on 21 points
+            ww = np.linspace(a, b, 21)
+            ss = _sigma_grid(A, B, C, D, ww, modal)
+            j = int(np.argmax(ss))
+            wk, sk = ww[j], ss[j]
+            a, b = ww[max(j - 1, 0)], ww[min(j + 1, 20)]
+        out.append((float(sk), float(wk)))
+    if dnorm >= (1 - rel) * max(top, dnorm) and dnorm >= sv[-1] * (1 - 1e-9):
+        out.append((dnorm, math.inf))
+    out.sort(reverse=True)
+    ws = [w_star]
+    for sk, wk in out:
+        if all(abs(wk - x) > 1e-6 * max(1.0, abs(x)) for x in ws if math.isfinite(x) and math.isfinite(wk)) \
+                and not (math.isinf(wk) and any(math.isinf(x) for x in ws)):
+            ws.append(wk)
+        if len(ws) >= kmax:
+            break
+    return ws
+
+
+class _QP:
+    """min 0.5 d'Hd + t  s.t.  f_k + g_k d <= t,  a_i + h_i d <= amax,  |d| <= delta  (casadi + HiGHS).
+
+    Bounded by an iteration limit only (no wall-clock limit), so results do not depend on the
+    machine's load.
+    """
+
+    def __init__(self, n: int, m: int):
+        import casadi as ca
+
+        self.n, self.m = n, m
+        self.solver = ca.conic("minimax_qp", "highs", {"h": ca.Sparsity.dense(n + 1, n + 1),
+                                                       "a": ca.Sparsity.dense(m, n + 1)},
+                               {"highs": {"output_flag": False, "log_to_console": False,
+                                          "qp_iteration_limit": 2000},
+                                "error_on_fail": False})
+
+    def solve(self, Hd, rows, rhs, delta, f0):
+        """Step ``d``, model value ``t`` (= f0 + tau), multipliers, success flag.
+
+        ``t`` is shifted by ``f0`` and given the curvature ``eps tau^2 / 2`` (``eps = 0.1 / f0``):
+        the objective stays increasing in ``tau`` over the region of interest, so the minimizer
+        is unchanged, and the KKT system is regular.
+        """
+        n, m = self.n, self.m
+        f0s = max(abs(f0), 1e-12)
+        H = np.zeros((n + 1, n + 1))
+        # keep the model Hessian symmetric and well conditioned (eigenvalues within 1e8 of the largest)
+        ev, Q = np.linalg.eigh(0.5 * (Hd + Hd.T))
+        ev = np.clip(ev, max(ev.max(), 1e-12) * 1e-8, None)
+        H[:n, :n] = (Q * ev) @ Q.T
+        H[n, n] = 0.1 / f0s
+        g = np.zeros(n + 1)
+        g[n] = 1.0
+        A = np.zeros((m, n + 1))
+        uba = np.full(m, 1e20)
+        A[:len(rows)] = rows
+        uba[:len(rows)] = rhs + f0 * (rows[:, n] != 0)   # peak rows: g d - tau <= f0 - f_k
+        lbx = np.concatenate([-delta * np.ones(n), [-10.0 * f0s]])
+        ubx = np.concatenate([delta * np.ones(n), [10.0 * f0s]])
+        r = self.solver(h=H, g=g, a=A, lba=np.full(m, -1e20), uba=uba, lbx=lbx, ubx=ubx)
+        z = np.asarray(r["x"]).ravel()
+        lam = np.asarray(r["lam_a"]).ravel()[:len(rows)]
+        ok = bool(self.solver.stats().get("success", True))
+        return z[:n], f0 + z[n], lam, ok
+
+
+def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float, max_iter: int,
+                 ftol: float) -> tuple[np.ndarray, float, int]:
+    """Trust-region SQP on the active peaks (epigraph form over the enriched frequency set).
+
+    Each iteration linearizes every local peak of every plant within 50 % of the worst one and
+    the rightmost closed-loop eigenvalues, solves the QP (casadi conic, HiGHS) with a damped-BFGS
+    Hessian of the Lagrangian, and accepts the step if the exact worst-case norm (AB13DD)
+    decreases with the margin kept.  Returns (x, f, iterations).
+    """
+    n = x.size
+    kpk, keig = 12, 6
+    qp = _QP(n, len(prob.funcs) * (kpk + keig))
+
+    def evaluate(x):
+        v, dv = tr.to_v(x)
+        res = prob.matrices(v)
+        f, alpha, per = -math.inf, -math.inf, []
+        for mats, jac in res:
+            r = hinf_norm(tuple(mats), tol=1e-10)
+            if not math.isfinite(r.gamma) or not r.stable:
+                return None
+            f = max(f, r.gamma)
+            alpha = max(alpha, r.abscissa)
+            per.append((mats, jac, r))
+        return {"x": x, "v": v, "dv": dv, "f": f, "alpha": alpha, "per": per}
+
+    def linearize(S):
+        rows, rhs, kinds = [], [], []
+        for mats, jac, r in S["per"]:
+            for w in _peaks(mats, r.peak_w, kmax=kpk):
+                sk, gv = sigma_max_grad(mats, w)
+                rows.append(np.concatenate([(gv @ jac) * S["dv"], [-1.0]]))
+                rhs.append(-sk)
+                kinds.append(("peak", w))
+            for a, G in eig_grads(mats[0], keig):
+                full = np.zeros(jac.shape[0])
+                full[:G.size] = G.T.ravel()
+                rows.append(np.concatenate([(full @ jac) * S["dv"], [0.0]]))
+                rhs.append(amax - a)
+                kinds.append(("eig", a))
+        return np.array(rows), np.array(rhs), kinds
+
+    S = evaluate(x)
+    if S is None:
+        return x, math.inf, 0
+    rows, rhs, kinds = linearize(S)
+    Hd = np.eye(n)
+    delta = 0.5
+    it = 0
+    for it in range(1, max_iter + 1):
+        d, t, lam, ok = qp.solve(Hd, rows, rhs, delta, S["f"])
+        pred = S["f"] - t
+        if not ok:  # QP solver trouble: restart the Hessian, smaller region
+            Hd = np.eye(n)
+            delta *= 0.25
+            if delta < 1e-8:
+                break
+            continue
+        if not np.all(np.isfinite(d)) or pred <= ftol * abs(S["f"]) * 1e-2:
+            if delta < 1e-6 or pred <= 0:
+                break
+            delta *= 0.25
+            continue
+        N = evaluate(S["x"] + d)
+        if N is None or N["alpha"] > amax:
+            delta = 0.25 * float(np.max(np.abs(d)))
+            if delta < 1e-10:
+                break
+            continue
+        actual = S["f"] - N["f"]
+        rho = actual / max(S["f"] - t, 1e-300)
+        if rho < 0.1:
+            delta = 0.25 * float(np.max(np.abs(d)))
+            if delta < 1e-10:
+                break
+            continue
+        # accepted: damped BFGS on the Lagrangian gradient (multipliers of this QP)
+        rows_n, rhs_n, kinds_n = linearize(N)
+        gL_old = lam @ rows[:, :n]
+        gL_new = _lagr_grad(lam, kinds, rows_n, kinds_n, n)
+        s_, y_ = d, gL_new - gL_old
+        Bs = Hd @ s_
+        sBs = float(s_ @ Bs)
+        sy = float(s_ @ y_)
+        if sBs > 0:
+            th = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
+            r_ = th * y_ + (1 - th) * Bs
+            Hd = Hd - np.outer(Bs, Bs) / sBs + np.outer(r_, r_) / max(float(s_ @ r_), 1e-300)
+        if rho > 0.75 and np.max(np.abs(d)) > 0.9 * delta:
+            delta *= 2.0
+        improved = actual
+        S, rows, rhs, kinds = N, rows_n, rhs_n, kinds_n
+        if improved <= ftol * abs(S["f"]) and it > 3:
+            break
+    return S["x"], S["f"], it
+
+
+def _lagr_grad(lam, kinds, rows_n, kinds_n, n):
+    """Sum of multiplier-weighted gradients at the new point, matching each active constraint to the
+    nearest new peak (log frequency) or eigenvalue of the same kind."""
+    g = np.zeros(n)
+    for l, (kind, val) in zip(lam, kinds):
+        if l == 0:
+            continue
+        best, bd = None, math.inf
+        for j, (k2, v2) in enumerate(kinds_n):
+            if k2 != kind:
+                continue
+            if kind == "peak":
+                dist = 0.0 if (math.isinf(val) and math.isinf(v2)) else (
+                    math.inf if math.isinf(val) or math.isinf(v2) else abs(math.log((v2 + 1e-12) / (val + 1e-12))))
+            else:
+                dist = abs(v2 - val)
+            if dist < bd:
+                best, bd = j, dist
+        if best is not None:
+            g += l * rows_n[best, :n]
+    return g
