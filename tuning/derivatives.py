@@ -3,7 +3,7 @@
 ``sigma_max(T(j w))`` of ``T = C (j w I - A)^-1 B + D`` (gradient ``Re(u1^H dT v1)`` with the
 top singular vectors) and the real parts of eigenvalues of ``A`` (``Re(v_l^H dA v_r / v_l^H
 v_r)``), as gradients with respect to ``vec(A, B, C, D)`` in casadi's column-major order
-(:func:`vec_abcd`), to be chained with the Jacobian of the closed-loop matrices with respect
+(:func:`_vec_abcd`), to be chained with the Jacobian of the closed-loop matrices with respect
 to the tuned parameters (:mod:`mmtool.tuning.hinfstruct`, :mod:`mmtool.tuning.polish`).
 """
 
@@ -14,16 +14,29 @@ import math
 import numpy as np
 import scipy.linalg
 
-__all__ = ["vec_abcd", "sigma_max_grad", "abscissa_grad", "eig_grads"]
+__all__ = ["sigma_max_grad", "abscissa_grad", "eig_grads"]
 
 
-def vec_abcd(*Gs: np.ndarray) -> np.ndarray:
+def _vec_abcd(*Gs: np.ndarray) -> np.ndarray:
     """Column-major concatenation (casadi's ``vec`` order)."""
     return np.concatenate([G.T.ravel() for G in Gs])
 
 
 def sigma_max_grad(mats: list[np.ndarray], w: float) -> tuple[float, np.ndarray]:
-    """sigma_max(T(j w)) and its derivative with respect to vec(A, B, C, D) (casadi order)."""
+    """``sigma_max(T(j w))`` and its derivative with respect to ``vec(A, B, C, D)`` (casadi order).
+
+    Parameters
+    ----------
+    mats : sequence of ndarray
+        ``(A, B, C, D)`` of ``T`` (continuous time, SI units).
+    w : float
+        Angular frequency [rad/s]; ``inf`` for the high-frequency limit ``sigma_max(D)``.
+
+    Returns
+    -------
+    (float, ndarray)
+        The largest singular value and its gradient ``Re(u1^H dT v1)``.
+    """
     A, B, C, D = mats
     n = A.shape[0]
     if math.isfinite(w):
@@ -36,14 +49,26 @@ def sigma_max_grad(mats: list[np.ndarray], w: float) -> tuple[float, np.ndarray]
     u, v = U[:, 0], np.conj(Vh[0])
     GD = np.real(np.outer(np.conj(u), v))
     if not math.isfinite(w):
-        return float(S[0]), vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
+        return float(S[0]), _vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
     a = X @ v
     bh = np.linalg.solve(M.T, C.T @ np.conj(u))
-    return float(S[0]), vec_abcd(np.real(np.outer(bh, a)), np.real(np.outer(bh, v)),
-                              np.real(np.outer(np.conj(u), a)), GD)
+    return float(S[0]), _vec_abcd(np.real(np.outer(bh, a)), np.real(np.outer(bh, v)),
+                                  np.real(np.outer(np.conj(u), a)), GD)
 
 
 def abscissa_grad(A: np.ndarray) -> tuple[float, np.ndarray]:
+    """Spectral abscissa of ``A`` [1/s] and its derivative with respect to ``A`` (same shape).
+
+    Parameters
+    ----------
+    A : ndarray
+        Square state matrix [1/s].
+
+    Returns
+    -------
+    (float, ndarray)
+        ``max Re(lambda)`` and ``Re(conj(v_l) v_r^T / v_l^H v_r)`` of the rightmost eigenvalue.
+    """
     lam, vl, vr = scipy.linalg.eig(A, left=True, right=True)
     k = int(np.argmax(lam.real))
     l, r = vl[:, k], vr[:, k]
@@ -55,7 +80,21 @@ def abscissa_grad(A: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def eig_grads(A: np.ndarray, k: int = 6) -> list[tuple[float, np.ndarray]]:
-    """Real parts of the ``k`` rightmost eigenvalues (one per conjugate pair) and their gradients."""
+    """Real parts of the ``k`` rightmost eigenvalues (one per conjugate pair) and their gradients.
+
+    Parameters
+    ----------
+    A : ndarray
+        Square state matrix [1/s].
+    k : int
+        Number of eigenvalues (conjugate pairs count once).
+
+    Returns
+    -------
+    list of (float, ndarray)
+        ``(Re lambda [1/s], d Re lambda / dA)``, rightmost first; eigenvalues with (numerically)
+        orthogonal left and right vectors are skipped.
+    """
     lam, vl, vr = scipy.linalg.eig(A, left=True, right=True)
     order = np.argsort(-lam.real)
     out = []

@@ -143,6 +143,13 @@ def closed_loop_norm(plant: GeneralizedPlant, controller: Controller,
 
 
 def with_ny(plant: GeneralizedPlant, controller: Controller) -> GeneralizedPlant:
+    """``plant`` with ``ny`` taken from ``controller`` when unset; checks ``nu`` and ``ny`` agree.
+
+    Raises
+    ------
+    DataError
+        The plant's ``nu`` or ``ny`` differs from the controller's.
+    """
     if plant.nu != controller.nu:
         raise DataError(f"generalized plant {plant.name!r} has nu={plant.nu} controls but the controller "
                         f"drives {controller.nu}")

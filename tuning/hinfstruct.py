@@ -69,7 +69,7 @@ import numpy as np
 from ..architectures.controller import Controller
 from ..errors import OptionError, UnstableError
 from ..progress import report
-from .derivatives import abscissa_grad, vec_abcd
+from .derivatives import abscissa_grad, sigma_max_grad
 from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
 from .hinfnorm import hinf_norm
 from .polish import minimax_sqp
@@ -190,24 +190,7 @@ def _norm_grad(mats: list[np.ndarray]) -> tuple[float, float, np.ndarray | None]
     g, w = r.gamma, r.peak_w
     if not math.isfinite(g):
         return g, w, None
-    n = A.shape[0]
-    if math.isfinite(w):
-        X = np.linalg.solve(1j * w * np.eye(n) - A, B)       # R B
-        T = C @ X + D
-    else:
-        X = None
-        T = D.astype(complex)
-    U, S, Vh = np.linalg.svd(T)
-    u, v = U[:, 0], np.conj(Vh[0])
-    GD = np.real(np.outer(np.conj(u), v))
-    if X is None:
-        return g, w, vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
-    a = X @ v                                                # R B v
-    bh = np.linalg.solve((1j * w * np.eye(n) - A).T, C.T @ np.conj(u))  # (u^H C R)^T
-    GA = np.real(np.outer(bh, a))
-    GB = np.real(np.outer(bh, v))
-    GC = np.real(np.outer(np.conj(u), a))
-    return g, w, vec_abcd(GA, GB, GC, GD)
+    return g, w, sigma_max_grad(mats, w)[1]
 
 
 class _Objective:

@@ -144,7 +144,7 @@ class _QP:
 
 
 def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float, max_iter: int,
-                 ftol: float) -> tuple[np.ndarray, float, int]:
+                ftol: float) -> tuple[np.ndarray, float, int]:
     """Trust-region SQP on the active peaks (epigraph form over the enriched frequency set).
 
     Each iteration linearizes every local peak of every plant within 50 % of the worst one and
