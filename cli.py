@@ -87,7 +87,11 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
 
 @contextmanager
 def progress_renderer(quiet: Optional[bool] = None) -> Iterator[Optional[Callable[[str, int, Optional[int]], None]]]:
-    """A progress callback rendered with rich on stderr (``None`` when quiet)."""
+    """A progress callback rendered with rich on stderr (``None`` when quiet).
+
+    One bar per stage label, complete when the stage reports ``done == total``
+    (:mod:`mmtool.progress` describes the protocol).
+    """
     if quiet is None:
         quiet = STATE.quiet
     if quiet:
@@ -99,13 +103,17 @@ def progress_renderer(quiet: Optional[bool] = None) -> Iterator[Optional[Callabl
     console = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, transient=False) as bar:
-        tasks: dict[str, Any] = {}
+        tasks: dict[str, Any] = {}   # one bar per stage label (progress.py: the protocol)
+        last: dict[str, int] = {}
 
         def callback(stage: str, done: int, total: Optional[int]) -> None:
-            key = stage.split(" ", 1)[0]
-            if key not in tasks:
-                tasks[key] = bar.add_task(stage, total=total)
-            bar.update(tasks[key], completed=done, total=total, description=stage)
+            task = tasks.get(stage)
+            if task is None:
+                task = tasks[stage] = bar.add_task(stage, total=total)
+            elif done < last[stage]:  # the stage runs again (the next hinfstruct solve): start over
+                bar.reset(task, total=total)
+            last[stage] = done
+            bar.update(task, completed=done, total=total)
 
         yield callback
 

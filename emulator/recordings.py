@@ -225,7 +225,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     csv_digits : int
         Significant digits in the CSV files.
     progress : callable, optional
-        ``progress(stage, done, total)``.
+        ``progress("emulate recordings", done, total)`` after every recording.
 
     Returns
     -------
@@ -268,8 +268,9 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     truth_datasets: dict[str, Any] = {}
     files: list[Path] = []
     n_total = 0
-    n_jobs = len(axes) * (plan.positions * (plan.repetitions + 1)
-                          + plan.repetitions * (1 + len(plan.variants)))
+    n_jobs = sum(plan.positions * (plan.repetitions + 1)   # one per recording (an axis without
+                 + plan.repetitions * (1 + (len(plan.variants) if plant.axis(a).flexure_variants else 1))
+                 for a in axes)                              # flexure variants sweeps "nominal" only)
     done = 0
 
     def write(rec: Recording, rel: str, columns: Mapping[str, str]) -> None:
@@ -280,10 +281,10 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         files.append(path)
         n_total += len(rec)
 
-    def tick(stage: str) -> None:
+    def tick() -> None:
         nonlocal done
         done += 1
-        report(progress, stage, done, n_jobs)
+        report(progress, "emulate recordings", done, n_jobs)
 
     for ax_name in axes:
         ax = plant.axis(ax_name)
@@ -314,7 +315,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                                  "zeta": float(ax.macro.zeta), "location": list(loc), "repetition": r})
                 truth_datasets[did] = {"model": "lowpass2", "params": macro_vars[i].to_dict(),
                                        "snr_db": _snr_db(rec.measured["vM"], rec.true["vM"])}
-                tick(f"emulate {did}")
+                tick()
         # ---- micro active sweeps (working location, free air)
         em = AxisEmulator(ax, cfg)
         for r in range(1, plan.repetitions + 1):
@@ -330,7 +331,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                              "location": list(work_loc), "repetition": r})
             truth_datasets[did] = {"model": "lowpass2", "params": ax.micro_active.to_dict(),
                                    "snr_db": _snr_db(rec.measured["va"], rec.true["va"])}
-            tick(f"emulate {did}")
+            tick()
         # ---- stiffness probes (k_env map)
         env_map = []
         for i, loc in enumerate(positions):
@@ -358,7 +359,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                                                                     "F0": -kenv[i] * surf},
                                    "snr_db": _snr_db(rec.measured["F"], rec.true["F"])}
             env_map.append({"location": list(loc), "k_env": kenv[i]})
-            tick(f"emulate {did}")
+            tick()
         env_work = f"{ax_name}_env_p01"
         # ---- passive-side sweeps, per flexure variant, in contact under preload
         for v in sel:
@@ -388,7 +389,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                                        "amplitude_m_per_s": amp,
                                        "force_range_N": [float(rec.true["F"].min()),
                                                          float(rec.true["F"].max())]}
-                tick(f"emulate {did}")
+                tick()
         # ---- truth of this axis (plant JSON of the parameters actually used)
         mean_macro = LowPass2.from_fc_hz(float(np.mean([m.K for m in macro_vars])), ax.macro.zeta,
                                          float(np.mean([m.fc_hz for m in macro_vars])))

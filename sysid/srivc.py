@@ -411,7 +411,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
                  "the data, or a near pole-zero cancellation); lower n/m, "
                  + ("try another den0" if den0 is not None else "give den0") + ", or use a richer input")
 
-    report(progress, "srivc start", 0, max_iter)
+    report(progress, "srivc", 0, max_iter)
     if den0 is not None:
         d0 = np.atleast_1d(np.array(den0, dtype=float))
         if d0.ndim != 1 or d0.size != n + 1 or not np.all(np.isfinite(d0)) or d0[0] == 0:

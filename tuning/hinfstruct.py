@@ -351,7 +351,8 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
     ftol : float, keyword-only
         Relative decrease over 8 iterations below which a start stops.
     progress : callable, optional
-        ``progress(stage, done, total)``, once per start.
+        ``progress("hinfstruct start", k, starts)``: ``k = 0`` before the first start, then
+        after every start (:mod:`mmtool.progress`).
 
     Returns
     -------
@@ -398,6 +399,7 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         best = None
         finals = []
         best_alpha = math.inf
+        report(progress, "hinfstruct start", 0, starts)
         for k, xs in enumerate(xstarts):
             out = _solve_one(prob, tr, xs, abscissa_max, max_iter, ftol)
             finals.append(out[1])

@@ -340,7 +340,10 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     max_iter : int
         BFGS iterations per start.
     progress : callable, optional
-        ``progress("weight loop <arch>", done, None)`` after every solve.
+        ``progress("weight loop <arch>", done, total)`` before the first solve and after every
+        solve, ``total`` the most solves the search can take (its expansion and bisection
+        bounds, tightened as the bracket is found), and ``(n, n)`` when it ends; every solve's
+        :func:`~mmtool.tuning.hinfstruct.hinfstruct` reports its starts (``"hinfstruct start"``).
 
     Raises
     ------
@@ -389,7 +392,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
             ctrl = controller_structure(arch, physical_signs=physical_signs, init=init)
             try:
                 r = hinfstruct(gps if len(gps) > 1 else gps[0], ctrl, starts=n_starts, seed=s + 7919 * j,
-                               abscissa_max=abscissa_max, max_iter=max_iter)
+                               abscissa_max=abscissa_max, max_iter=max_iter, progress=progress)
             except UnstableError:
                 continue
             ok = r.stable and r.margin_met
@@ -401,7 +404,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         r = best[1]
         return r.gamma, dict(r.values), bool(r.stable and r.margin_met), tuple(r.gammas), r.abscissa
 
-    def point(w: float, runs, *, recheck=()) -> tuple[float, dict | None, bool]:
+    def point(w: float, runs, *, recheck=(), left: int = 0) -> tuple[float, dict | None, bool]:
         g, th, ok, gs, ab = solve(w, runs, seed + len(history))
         retried = False
         if not (ok and g < 1.0) and recheck:
@@ -412,11 +415,14 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         feas = bool(ok and g < 1.0)
         history.append({"wco_F_hz": w / _TWO_PI, "gamma": g, "feasible": feas, "retried": retried})
         cache[w] = (g, th, feas, gs, ab)
-        report(progress, stage, len(history), None)
+        report(progress, stage, len(history), len(history) + left)  # left: most solves still to come
         return g, th, feas
 
     w = min(max(_TWO_PI * wco_start_hz, w_min), w_max)
-    g, th, feas = point(w, [(None, starts)])
+    n_bisect = _bisections(4.0, rel_tol)
+    left = max(_expansions(w, w_max), _expansions(w, w_min)) + n_bisect
+    report(progress, stage, 0, 1 + left)
+    g, th, feas = point(w, [(None, starts)], left=left)
     lo = hi = None
     if feas:
         lo = w
@@ -424,7 +430,8 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
             if lo >= w_max:
                 break
             wn = min(lo * 4.0, w_max)
-            g, thn, f2 = point(wn, [(cache[lo][1], warm_starts)], recheck=[(cache[lo][1], starts)])
+            g, thn, f2 = point(wn, [(cache[lo][1], warm_starts)], recheck=[(cache[lo][1], starts)],
+                               left=_expansions(wn, w_max) + n_bisect)
             if f2:
                 lo = wn
             else:
@@ -435,12 +442,14 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
             if hi <= w_min:
                 break
             wn = max(hi / 4.0, w_min)
-            g, thn, f2 = point(wn, [(cache[hi][1], warm_starts), (None, starts)])
+            g, thn, f2 = point(wn, [(cache[hi][1], warm_starts), (None, starts)],
+                               left=_expansions(wn, w_min) + n_bisect)
             if f2:
                 lo = wn
             else:
                 hi = wn
         if lo is None:
+            report(progress, stage, len(history), len(history))
             raise InfeasibleError(
                 f"weight loop ({arch}): no w_co,F down to {w_min / _TWO_PI:.4g} Hz (the lowest the "
                 f"margin {abscissa_max:g} 1/s admits: weight poles -w_co/K_lf) reaches gamma < 1 "
@@ -451,16 +460,36 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     while hi is not None and hi / lo > 1.0 + rel_tol:
         mid = math.sqrt(lo * hi)
         rech = [(cache[lo][1], starts)] + ([(cache[hi][1], 1)] if cache[hi][1] is not None else [])
-        g, thm, fm = point(mid, [(cache[lo][1], warm_starts)], recheck=rech)
+        g, thm, fm = point(mid, [(cache[lo][1], warm_starts)], recheck=rech,
+                           left=_bisections(math.sqrt(hi / lo), rel_tol))
         if fm:
             lo = mid
         else:
             hi = mid
+    report(progress, stage, len(history), len(history))
     g, th, feas, gs, ab = cache[lo]
     assert feas and th is not None
     return WeightLoopResult(theta=th, gamma=g, wco_F=lo, weights=weights.with_wco(lo),
                             history=tuple(history), hit_upper=hit_upper,
                             seconds=time.perf_counter() - t0, gammas=gs, abscissa=ab)
+
+
+def _expansions(w: float, limit: float) -> int:
+    """Solves of the weight loop's bracket search from ``w`` to ``limit`` [rad/s]: steps of 4, the last clipped."""
+    n = 0
+    while w != limit:
+        w = min(w * 4.0, limit) if limit > w else max(w / 4.0, limit)
+        n += 1
+    return n
+
+
+def _bisections(ratio: float, rel_tol: float) -> int:
+    """Solves of the weight loop's log-bisection to bring ``hi / lo = ratio`` to ``<= 1 + rel_tol``."""
+    n = 0
+    while ratio > 1.0 + rel_tol:
+        ratio = math.sqrt(ratio)
+        n += 1
+    return n
 
 
 def design_wco(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: WeightSet, *,
