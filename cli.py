@@ -287,14 +287,9 @@ def _write_ident_json(json_out: Optional[Path], result: Any, data: list[dict], n
                       frf_check: Optional[list[dict]] = None) -> None:
     if json_out is None:
         return
-    from .io import write_json
+    from .contract import write_identify_fit
 
-    d = result.to_dict()
-    d["data"] = data
-    d["notes"] = notes
-    if frf_check is not None:
-        d["frf_check"] = frf_check
-    write_json(json_out, d)
+    write_identify_fit(json_out, result, data=data, notes=notes, frf_check=frf_check)
     echo(f"wrote {json_out}")
 
 
@@ -429,8 +424,8 @@ def identify_manifest_cmd(
 
     Failed expect checks are listed and give exit status 1 (outputs still written); see --ignore-expect.
     """
+    from .contract import save_plant, write_identify_results
     from .errors import DataError, PlantError
-    from .io import write_json
     from .sysid.manifest import identify_manifest
 
     with progress_renderer() as cb:
@@ -441,10 +436,10 @@ def identify_manifest_cmd(
             raise PlantError(f"{manifest}: no axis has macro, micro_active, flexure and env datasets, so "
                              f"there is no plant to write ({'; '.join(res.notes)}); add the missing "
                              f"datasets or drop --json (use --report-json for the per-dataset results)")
-        write_json(json_out, res.plant.to_dict())
+        save_plant(json_out, res.plant)
         echo(f"wrote {json_out}")
     if report_json is not None:
-        write_json(report_json, res.to_dict())
+        write_identify_results(report_json, res)
         echo(f"wrote {report_json}")
     failed = res.failed_checks
     if failed and not ignore_expect:
@@ -472,8 +467,8 @@ def emulate_identification_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Emulate the identification recordings of a lab (macro, micro, flexure sweeps, stiffness probes)."""
+    from .contract import load_plant
     from .errors import OptionError
-    from .io import load_plant
     from .emulator.recordings import RecordingPlan, make_identification_recordings
 
     p = load_plant(plant)
@@ -529,9 +524,9 @@ def tune_cmd(
     """Tune the force controller of one architecture (fixed-structure H-infinity or the manual lf recipe)."""
     import math
 
-    from .errors import OptionError
-    from .io import load_plant, write_json
     from .architectures.registry import get as get_arch
+    from .contract import load_plant, write_tune
+    from .errors import OptionError
     from .tuning.weightloop import METHODS, tune
 
     units = get_arch(arch).units
@@ -557,11 +552,7 @@ def tune_cmd(
                               wco_x_hz=wco_x_hz, export_rate_hz=export_rate, starts=starts,
                               rel_tol=tol, seed=seed, K_hf_F=k_hf_f, progress=progress)
     if json_out is not None:
-        if axis == "all":
-            write_json(json_out, {"arch": arch, "method": method,
-                                  "axes": {a: r.to_dict() for a, r in results.items()}})
-        else:
-            write_json(json_out, results[axis].to_dict())
+        write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
     for a, r in results.items():
         d = r.to_dict()
         wco = (f"{r.wco_F_hz:.4g} Hz" if r.wco_F_hz is not None else
@@ -670,13 +661,13 @@ def experiment_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Run the paper's closed-loop experiments on the emulator and build the comparison table."""
-    from .errors import OptionError
-    from .io import atomic_write_text, load_plant, write_json
     from dataclasses import replace
 
+    from .contract import load_plant, read_gains, write_experiments
     from .emulator.experiments.common import DEFAULT_CONFIG
-    from .emulator.experiments.gains_file import load_gains_file
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
+    from .errors import OptionError
+    from .io import atomic_write_text
 
     if kind not in _EXPERIMENT_KINDS:
         raise OptionError(f"experiment {kind!r} unknown; use one of {', '.join(_EXPERIMENT_KINDS)}")
@@ -693,21 +684,16 @@ def experiment_cmd(
     plants = {a: plant.axis(a) for a in plant.axes}
     gains: dict[str, dict[str, dict[str, float]]] = {}
     for f in gains_files:
-        arch, per_axis = load_gains_file(f)
-        if arch in gains:
-            raise OptionError(f"{f}: a second gains file for {arch!r}; give one file per architecture")
-        if "*" in per_axis:  # hand-written gains without an axis apply to every axis
-            per_axis = {a: per_axis["*"] for a in plants}
-        gains[arch] = per_axis
+        gf = read_gains(f)
+        if gf.arch in gains:
+            raise OptionError(f"{f}: a second gains file for {gf.arch!r}; give one file per architecture")
+        gains[gf.arch] = gf.for_axes(list(plants))  # hand-written gains without an axis: every axis
     with progress_renderer(True if quiet else None) as progress:
         out = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
                               config=config, progress=progress)
     table = out["table"]
-    doc = {"experiment": kind, "plant": str(plant_file), "axis": axis, "seed": seed, "runs": runs,
-           "quick": quick, "config": config.to_dict(), "gains_files": [str(f) for f in gains_files],
-           "results": {k: {a: r.to_dict() for a, r in per.items()} for k, per in out["results"].items()},
-           "table": table.to_dict()}
-    write_json(json_out, doc)
+    write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
+                      config=config, gains_files=gains_files, results=out["results"], table=table)
     if csv_out is None and kind == "all":
         csv_out = json_out.with_suffix(".csv")
     if csv_out is not None:

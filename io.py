@@ -1,4 +1,4 @@
-"""Files in and out: recorded data (CSV, CSV.gz, MAT), atomic writes, JSON, plant files.
+"""Files in and out: recorded data (CSV, CSV.gz, MAT), atomic writes, JSON.
 
 Loading (:func:`load_signals`, :func:`load_table`) validates and refuses; it never
 repairs silently.  The one explicit repair, linear resampling of a non-uniform
@@ -8,6 +8,9 @@ result (:attr:`Signals.resampled`, :attr:`Signals.note`).
 Every output is written to a temporary file in the destination folder and then
 renamed over the destination, so an existing output is never left half-written,
 whatever interrupts the write.
+
+The JSON documents mmtool writes and reads (plant, identify, tune, gains, experiments)
+are in :mod:`mmtool.contract`.
 """
 
 from __future__ import annotations
@@ -26,11 +29,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .errors import DataError, OptionError, PlantError
-from .models import Plant
+from .errors import DataError, OptionError
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "read_json", "to_jsonable",
-           "load_plant", "save_plant", "Signals", "load_signals", "load_table", "DATA_SUFFIXES",
+           "Signals", "load_signals", "load_table", "DATA_SUFFIXES",
            "MAX_DT_DEVIATION", "write_table"]
 
 
@@ -128,23 +130,6 @@ def read_json(path: str | os.PathLike, what: str = "JSON file") -> Any:
     except json.JSONDecodeError as e:
         raise DataError(f"{path}: invalid JSON at line {e.lineno}, column {e.colno}: {e.msg}; "
                         f"fix the file") from None
-
-
-def load_plant(path: str | os.PathLike) -> Plant:
-    """Read and validate a plant JSON file (contract of DESIGN.md section 6)."""
-    d = read_json(path, "plant JSON")
-    try:
-        return Plant.from_dict(d, source=str(path))
-    except PlantError:
-        raise
-    except (TypeError, ValueError) as e:  # pragma: no cover - defensive
-        raise PlantError(f"{path}: {e}") from None
-
-
-def save_plant(path: str | os.PathLike, plant: Plant) -> Path:
-    """Write a plant JSON atomically."""
-    return write_json(path, plant.to_dict())
-
 
 
 # --------------------------------------------------------------------------- recorded data

@@ -129,8 +129,11 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     PlantError, DataError, ...
         From the stages (the manifest, a recording, the tuner...).
     """
+    from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
+                           write_experiments, write_identify_results, write_tune)
+    from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
-    from .io import atomic_write_text, write_json
+    from .io import atomic_write_text
     from .reports.pdf import build_report
     from .sysid.manifest import identify_manifest
     from .tuning.weightloop import tune
@@ -174,9 +177,9 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     plant = ident.plant
     if axis not in plant.axes:
         raise OptionError(f"--axis {axis!r}: the identified plant has no such axis (have: {', '.join(plant.axes)})")
-    write_json(wrote("plant.json"), plant.to_dict())
-    ident_d = ident.to_dict()
-    write_json(wrote("identify.json"), ident_d)
+    save_plant(wrote("plant.json"), plant)
+    write_identify_results(wrote("identify.json"), ident)
+    ident_d = read_identify_results(files["identify.json"])  # the report sees what `mmtool report` would
     seconds["identify"] = time.perf_counter() - t0
     if ident.failed_checks:
         notes.append(f"{len(ident.failed_checks)} of {len(ident.checks)} [[expect]] checks of the manifest "
@@ -205,9 +208,8 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
             per[a] = r.to_dict()
             report(progress, f"tune {arch} axis {a}", 1, 1)
         tunes[arch] = per
-        doc = per[axis] if len(per) == 1 else {"arch": arch, "method": method, "axes": per}
-        write_json(wrote(f"tune_{arch}.json"), doc)
-        tune_docs.extend(per.values())
+        write_tune(wrote(f"tune_{arch}.json"), per, arch=arch, method=method)
+        tune_docs.extend(read_tune(files[f"tune_{arch}.json"]).results.values())
     seconds["tune"] = time.perf_counter() - t0
     if lf_method == "manual":
         notes.append("lf tuned by the paper's manual recipe (the paper's comparison); --lf-method hinf for H-infinity")
@@ -221,19 +223,18 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     cutoffs: dict[str, float | None] = {}
     if kinds:
         t0 = time.perf_counter()
-        gains = {arch: {a: {k: (float("inf") if v is None else v) for k, v in d["gains"].items()}
-                        for a, d in per.items()} for arch, per in tunes.items()}
         plants = {a: plant.axis(a) for a in plant.axes}
+        gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in ARCHS}
         n_runs = runs if runs is not None else (1 if quick else None)
         res = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=n_runs, seed=seed, quick=quick,
-                              progress=progress)
+                              config=DEFAULT_CONFIG, progress=progress)
         table = res["table"]
-        exp_doc = {"experiment": "all" if set(kinds) == set(EXPERIMENTS) else ",".join(kinds),
-                   "plant": files["plant.json"], "axis": axis, "seed": seed, "runs": n_runs, "quick": quick,
-                   "gains_files": [files[f"tune_{a}.json"] for a in ARCHS],
-                   "results": {k: {a: r.to_dict() for a, r in per.items()} for k, per in res["results"].items()},
-                   "table": table.to_dict()}
-        write_json(wrote("experiments.json"), exp_doc)
+        write_experiments(wrote("experiments.json"),
+                          experiment="all" if set(kinds) == set(EXPERIMENTS) else ",".join(kinds),
+                          plant=files["plant.json"], axis=axis, seed=seed, runs=n_runs, quick=quick,
+                          config=DEFAULT_CONFIG, gains_files=[files[f"tune_{a}.json"] for a in ARCHS],
+                          results=res["results"], table=table)
+        exp_doc = read_experiments(files["experiments.json"])
         atomic_write_text(wrote("comparison.csv"), table.to_csv())
         bw = res["results"].get("bandwidth", {})
         cutoffs = {a: r.cutoff_hz.mean for a, r in bw.items()}

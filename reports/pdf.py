@@ -218,39 +218,22 @@ def experiment_traces(experiments: Any) -> tuple[dict[str, list[ExperimentTrace]
 def load_report_inputs(*, plant: str | os.PathLike | None = None, identify: str | os.PathLike | None = None,
                        tunes: Sequence[str | os.PathLike] = (),
                        experiments: str | os.PathLike | None = None) -> dict[str, Any]:
-    """Read the JSON files of :func:`build_report` with one-line errors naming the file."""
-    from ..io import load_plant, read_json
+    """Read the JSON files of :func:`build_report` with one-line errors naming the file
+    (the readers of :mod:`mmtool.contract`)."""
+    from ..contract import load_plant, read_experiments, read_identify_results, read_tune
 
     out: dict[str, Any] = {"plant": None, "identify": None, "tunes": [], "experiments": None, "sources": {}}
     if plant is not None:
         out["plant"] = load_plant(plant)
         out["sources"]["plant"] = str(plant)
     if identify is not None:
-        d = read_json(identify, "identification results JSON")
-        if not isinstance(d, Mapping) or "datasets" not in d:
-            raise DataError(f"{identify}: not an identification results file (no 'datasets' key); give the "
-                            f"file of mmtool identify MANIFEST.toml --report-json RESULTS.json")
-        out["identify"] = d
+        out["identify"] = read_identify_results(identify)
         out["sources"]["identify"] = str(identify)
     for f in tunes:
-        d = read_json(f, "tune JSON")
-        if not isinstance(d, Mapping) or "arch" not in d:
-            raise DataError(f"{f}: not a tune result (no 'arch' key); give the file of mmtool tune --json")
-        if "axes" in d and "gains" not in d:
-            for ax, r in d["axes"].items():
-                out["tunes"].append(dict(r, axis=r.get("axis", ax)))
-        elif "gains" in d and "weights" in d:
-            out["tunes"].append(d)
-        else:
-            raise DataError(f"{f}: a tune result needs 'gains' and 'weights' (have: {', '.join(map(str, d))}); "
-                            f"give the file of mmtool tune --json")
+        out["tunes"].extend(read_tune(f).results.values())
         out["sources"].setdefault("tunes", []).append(str(f))
     if experiments is not None:
-        d = read_json(experiments, "experiments JSON")
-        if not isinstance(d, Mapping) or "results" not in d:
-            raise DataError(f"{experiments}: not an experiments file (no 'results' key); give the file of "
-                            f"mmtool experiment ... --json")
-        out["experiments"] = d
+        out["experiments"] = read_experiments(experiments)
         out["sources"]["experiments"] = str(experiments)
     return out
 

@@ -837,7 +837,7 @@ def identify_manifest(path: str | os.PathLike, *, jobs: int = 1,
     checks = evaluate_checks(m.expects, groups)
     truth_errors: tuple[dict[str, Any], ...] = ()
     if plant is not None and m.setup.get("truth"):
-        from ..io import load_plant
+        from ..contract import load_plant
 
         truth_errors = compare_with_truth(plant, load_plant(m.setup["truth"]))
     return ManifestResult(manifest=m, results=ordered, groups=groups, plant=plant, checks=checks,

@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from manifest_fixtures import FLEX, MACRO, MICRO, make_setup  # noqa: E402
 
 from mmtool.cli import app  # noqa: E402
-from mmtool.io import load_plant  # noqa: E402
+from mmtool.contract import load_plant  # noqa: E402
 
 runner = CliRunner()
 

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from mmtool.cli import app
 from mmtool.emulator.recordings import RecordingPlan, make_identification_recordings
-from mmtool.io import save_plant
+from mmtool.contract import save_plant
 from mmtool.models import default_plant
 
 runner = CliRunner()
@@ -265,7 +265,7 @@ def test_interrupted_run_keeps_previous_outputs(setup, tmp_path, monkeypatch):
     """Ctrl-C in the tuning stage of ``mmtool run``: exit 130; the finished identification files are
     complete, every file of an earlier run that the run had not reached yet is untouched."""
     import mmtool.tuning.weightloop as weightloop
-    from mmtool.io import load_plant
+    from mmtool.contract import load_plant
     from mmtool.pipeline import OUTPUT_FILES
 
     out = tmp_path / "out"

@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtool.cli import app
-from mmtool.io import load_plant
+from mmtool.contract import load_plant, read_experiments, read_gains, read_identify_results, read_tune
 from mmtool.pipeline import OUTPUT_FILES, run_pipeline
 
 MANIFEST = Path(__file__).resolve().parents[1] / "data" / "default" / "manifest.toml"
@@ -32,6 +32,7 @@ def test_run_quick(tmp_path):
     assert res.exit_code == 0, res.output
     check_files(out, res.output)
     check_consistent(out)
+    check_contract(out, tmp_path)
     check_report_command(out, tmp_path)
 
 
@@ -61,6 +62,24 @@ def check_consistent(out):
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert len(rows) == len(exp["table"]["rows"]) and rows[0]["metric"] == "cutoff_hz"
     assert float(rows[0]["unified"]) > float(rows[0]["lf"]) > float(rows[0]["rb"])
+
+
+def check_contract(out, tmp_path):
+    """The run's files are those of the single commands (tests/test_file_contract.py): the readers
+    take them, and mmtool experiment runs on its plant and tune files and writes the same keys
+    (the emulator "config" included) as the run's experiments.json."""
+    assert read_identify_results(out / "identify.json")["plant"] is not None
+    tunes = [out / f"tune_{arch}.json" for arch in ("unified", "lf", "rb")]
+    for t in tunes:
+        assert list(read_tune(t).results) == ["x"] and "x" in read_gains(t).gains
+    assert read_experiments(out / "experiments.json")["config"]["macro_v_max"] == float("inf")
+    e = tmp_path / "e.json"
+    res = runner.invoke(app, ["experiment", "collision", str(out / "plant.json"), *map(str, tunes), "--json", str(e),
+                              "--quick", "--runs", "1", "-q"])
+    assert res.exit_code == 0, res.output
+    single, run = json.loads(e.read_text()), json.loads((out / "experiments.json").read_text())
+    assert list(single) == list(run) and "config" in run and single["config"] == run["config"]
+    assert single["gains_files"] == run["gains_files"]
 
 
 def check_report_command(out, tmp_path):

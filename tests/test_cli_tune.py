@@ -6,7 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtool.cli import app
-from mmtool.io import save_plant
+from mmtool.contract import save_plant
 from mmtool.models import default_plant
 
 runner = CliRunner()

@@ -16,7 +16,6 @@ from mmtool.emulator.experiments.bandwidth import BandwidthResult, bandwidth_exp
 from mmtool.emulator.experiments.collision import CollisionResult, collision_experiment, collision_metrics
 from mmtool.emulator.experiments.common import Summary, in_contact_state
 from mmtool.emulator.experiments.comparison import PAPER, comparison_table
-from mmtool.emulator.experiments.gains_file import load_gains_file
 from mmtool.emulator.experiments.peg_in_hole import _Resumable, _state_at, peg_in_hole_experiment
 from mmtool.emulator.experiments.trajectory import force_trajectory, trajectory_experiment, trajectory_metrics
 from mmtool.emulator.metrics import (cutoff_hz, first_time, quintic, relative_improvement, rmse,
@@ -181,29 +180,7 @@ def test_check_gains_names_the_missing_key():
         check_gains("pid", {})
 
 
-@pytest.mark.parametrize("doc,expected", [
-    ({"arch": "rb", "axis": "x", "gains": {"c_F": 2.0}}, ("rb", {"x": {"c_F": 2.0}})),
-    ({"arch": "rb", "gains": {"c_F": 2.0}}, ("rb", {"*": {"c_F": 2.0}})),
-    ({"arch": "rb", "axes": {"x": {"gains": {"c_F": 2.0}}, "z": {"gains": {"c_F": 3.0}}}},
-     ("rb", {"x": {"c_F": 2.0}, "z": {"c_F": 3.0}})),
-], ids=["tune-json", "hand-written", "tune-all-axes"])
-def test_load_gains_file_forms(tmp_path, doc, expected):
-    p = tmp_path / "g.json"
-    p.write_text(json.dumps(doc))
-    assert load_gains_file(p) == expected
-
-
-@pytest.mark.parametrize("doc,match", [
-    ({"arch": "rb", "gains": {"cF": 2.0}}, r"g\.json \(gains\): rb gains miss key 'c_F'"),
-    ({"arch": "mpc", "gains": {}}, "key 'arch' must be one of"),
-    ({"arch": "rb"}, "missing key 'gains'"),
-    ([1, 2], "expected a JSON object"),
-], ids=["wrong-key", "bad-arch", "no-gains", "not-object"])
-def test_load_gains_file_errors(tmp_path, doc, match):
-    p = tmp_path / "g.json"
-    p.write_text(json.dumps(doc))
-    with pytest.raises(DataError, match=match):
-        load_gains_file(p)
+# the gains-file tests moved to tests/test_file_contract.py (mmtool.contract.read_gains)
 
 
 # --------------------------------------------------------------------------- experiments

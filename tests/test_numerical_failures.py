@@ -37,7 +37,8 @@ from mmtool.emulator.experiments.peg_in_hole import peg_in_hole_experiment
 from mmtool.emulator.experiments.trajectory import trajectory_experiment
 from mmtool.emulator.plant import AxisEmulator
 from mmtool.errors import ConvergenceError, DataError, InfeasibleError, UnstableError
-from mmtool.io import save_plant, write_table
+from mmtool.contract import save_plant
+from mmtool.io import write_table
 from mmtool.models import default_plant
 from mmtool.sysid.lowpass2 import identify_lowpass2
 from mmtool.sysid.simulate import lsim_ct

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from mmtool.cli import app
 from mmtool.errors import OptionError
-from mmtool.io import save_plant
+from mmtool.contract import save_plant
 from mmtool.models import Plant, default_plant
 from mmtool.emulator.plant import EmulatorConfig
 from mmtool.emulator.recordings import (RecordingPlan, make_identification_recordings,

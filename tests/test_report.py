@@ -11,7 +11,8 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtool.cli import app
-from mmtool.io import save_plant, write_json
+from mmtool.contract import save_plant
+from mmtool.io import write_json
 from mmtool.models import default_plant
 from mmtool.reports.pdf import build_report, render_report
 from mmtool.tuning.weightloop import analyse

@@ -17,5 +17,4 @@ Modules (import from them directly; this package re-exports nothing):
 - :mod:`.comparison` -- the paper's table (values, relative improvements, ``PAPER``, CSV).
 - :mod:`.runner` -- ``run_experiments`` over experiments and architectures, ``EXPERIMENTS``,
   ``PAPER_RUNS``.
-- :mod:`.gains_file` -- ``load_gains_file``: gains of one architecture from a JSON file.
 """

@@ -1,0 +1,448 @@
+"""The file contract: every JSON file an mmtool command writes, and how commands read it back.
+
+One place for the formats (``docs/files.md``), so that whatever one command writes the
+next one accepts:
+
+==================  ==================================  =========================================
+file                written by                          read by
+==================  ==================================  =========================================
+plant JSON          ``identify MANIFEST --json``,       ``tune``, ``experiment``, ``report``,
+                    ``run`` (``plant.json``),           ``emulate identification``, a manifest's
+                    ``emulate`` (``truth.json``)        ``truth``: :func:`load_plant`
+identify JSON       ``identify lowpass2|flexure|        :func:`read_identify_fit`
+(one fit)           stiffness --json``
+identify JSON       ``identify MANIFEST --report-json``, ``report --identify``:
+(manifest)          ``run`` (``identify.json``)         :func:`read_identify_results`
+tune JSON           ``tune --json`` (one axis, or       ``report --tune``: :func:`read_tune`;
+                    ``--axis all``), ``run``            ``experiment``: :func:`read_gains`
+gains JSON          by hand: ``{"arch", "gains"}``      ``experiment``: :func:`read_gains`
+experiments JSON    ``experiment --json``, ``run``      ``report --experiments``:
+                                                        :func:`read_experiments`
+==================  ==================================  =========================================
+
+Infinite values: JSON has no ``inf``.  In memory a damping of an infinite damper (a zero
+force gain) is ``inf``; the writers here (through :func:`mmtool.io.write_json`) write it as
+``null``, and the readers turn ``null`` back into ``inf`` through the one gains validator,
+:func:`mmtool.architectures.registry.check_gains` (the same for the emulator option
+``macro_v_max``: ``null`` = no clip).  Nothing else converts ``null``.
+
+Every reader refuses a malformed file with one-line :class:`~mmtool.errors.DataError`
+naming the file and the key.  The writers validate the gains they write, so a file they
+write is one the readers accept.
+
+Layer: above :mod:`mmtool.models`, :mod:`mmtool.io` and :mod:`mmtool.architectures`, below
+:mod:`mmtool.sysid`, :mod:`mmtool.tuning`, :mod:`mmtool.emulator` and :mod:`mmtool.reports`;
+result objects are taken by their ``to_dict()``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from .architectures.registry import check_gains, names as known_architectures
+from .errors import DataError, OptionError, PlantError
+from .io import read_json, write_json
+from .models import Plant
+
+__all__ = ["load_plant", "save_plant",
+           "write_identify_fit", "read_identify_fit", "write_identify_results", "read_identify_results",
+           "tune_document", "write_tune", "TuneFile", "read_tune", "GainsFile", "read_gains",
+           "experiments_document", "write_experiments", "read_experiments", "CONFIG_INF_KEYS"]
+
+#: Keys of the emulator options (``"config"`` of an experiments JSON and of every result's
+#: ``settings``) whose ``null`` means ``inf``.
+CONFIG_INF_KEYS = ("macro_v_max",)
+
+
+def _as_dict(obj: Any) -> Any:
+    """``obj.to_dict()`` for a result object, the object itself otherwise."""
+    if hasattr(obj, "to_dict") and callable(obj.to_dict):
+        return obj.to_dict()
+    return obj
+
+
+def _object(d: Any, src: str, what: str, fix: str) -> Mapping[str, Any]:
+    if not isinstance(d, Mapping):
+        raise DataError(f"{src}: expected a JSON object ({what}), got {type(d).__name__}; {fix}")
+    return d
+
+
+def _gains(arch: str, gains: Any, source: str) -> dict[str, float]:
+    """Validated gains (``null`` damping -> ``inf``); a bad file content is a DataError."""
+    try:
+        return check_gains(arch, gains, source=source)
+    except OptionError as e:
+        raise DataError(str(e)) from None
+
+
+def _restored(raw: Mapping[str, Any], valid: Mapping[str, float]) -> dict[str, Any]:
+    """``raw`` with its contract keys replaced by their validated values (order and extra keys kept)."""
+    return {k: valid.get(k, v) for k, v in raw.items()}
+
+
+# --------------------------------------------------------------------------- plant JSON
+
+def load_plant(path: str | os.PathLike) -> Plant:
+    """Read and validate a plant JSON file (:meth:`mmtool.models.Plant.from_dict`).
+
+    Parameters
+    ----------
+    path : path-like
+        ``{"axes": {axis: {...}}, ...}``; other top-level keys are kept as ``Plant.meta``.
+
+    Raises
+    ------
+    DataError
+        Missing, empty or malformed file.
+    PlantError
+        An incomplete or unphysical plant (the message names the key).
+    """
+    d = read_json(path, "plant JSON")
+    try:
+        return Plant.from_dict(d, source=str(path))
+    except PlantError:
+        raise
+    except (TypeError, ValueError) as e:  # pragma: no cover - defensive
+        raise PlantError(f"{path}: {e}") from None
+
+
+def save_plant(path: str | os.PathLike, plant: Plant) -> Path:
+    """Write a plant JSON atomically (``plant.to_dict()``)."""
+    return write_json(path, plant.to_dict())
+
+
+# --------------------------------------------------------------------------- identify JSON
+
+def write_identify_fit(path: str | os.PathLike, result: Any, *, data: Sequence[Mapping[str, Any]],
+                       notes: Sequence[str], frf_check: Sequence[Mapping[str, Any]] | None = None) -> Path:
+    """Write the JSON of one ``mmtool identify lowpass2|flexure|stiffness`` fit.
+
+    Parameters
+    ----------
+    result : IdentResult or its ``to_dict()``
+        The fit: ``model``, ``params``, ``std``, metrics, ...
+    data : sequence of mapping
+        One entry per recording (path, columns, samples, sample period [s]).
+    notes : sequence of str
+        What was done to the data (e.g. resampling).
+    frf_check : sequence of mapping, optional
+        The nonparametric cross-check per recording (key left out when None).
+    """
+    d = dict(_as_dict(result))
+    d["data"] = list(data)
+    d["notes"] = list(notes)
+    if frf_check is not None:
+        d["frf_check"] = list(frf_check)
+    return write_json(path, d)
+
+
+def read_identify_fit(path: str | os.PathLike) -> dict[str, Any]:
+    """Read the JSON of one identify fit (:func:`write_identify_fit`); checks ``model`` and ``params``."""
+    src = str(path)
+    fix = "give the file of mmtool identify lowpass2|flexure|stiffness --json"
+    d = _object(read_json(path, "identify JSON"), src, "one identify fit", fix)
+    for key in ("model", "params"):
+        if key not in d:
+            raise DataError(f"{src}: not an identify fit (no {key!r} key); {fix}")
+    if not isinstance(d["params"], Mapping):
+        raise DataError(f"{src}: key 'params' must be an object of parameter -> value; {fix}")
+    return dict(d)
+
+
+def write_identify_results(path: str | os.PathLike, result: Any) -> Path:
+    """Write the per-dataset results of a manifest (``ManifestResult.to_dict()``):
+    ``manifest, setup, datasets, groups, checks, ..., plant``."""
+    return write_json(path, _as_dict(result))
+
+
+def read_identify_results(path: str | os.PathLike) -> dict[str, Any]:
+    """Read ``mmtool identify MANIFEST --report-json`` output (:func:`write_identify_results`).
+
+    Checks ``datasets`` (a list of objects) and the ``plant`` it carries (a plant JSON, or null).
+
+    Raises
+    ------
+    DataError, PlantError
+        Not such a file; the message names the file and the key.
+    """
+    src = str(path)
+    fix = "give the file of mmtool identify MANIFEST.toml --report-json RESULTS.json"
+    d = read_json(path, "identification results JSON")
+    if not isinstance(d, Mapping) or "datasets" not in d:
+        raise DataError(f"{src}: not an identification results file (no 'datasets' key); {fix}")
+    ds = d["datasets"]
+    if not isinstance(ds, list) or not all(isinstance(x, Mapping) for x in ds):
+        raise DataError(f"{src}: key 'datasets' must be a list of objects (one per dataset); {fix}")
+    if d.get("plant") is not None:
+        Plant.from_dict(d["plant"], source=f"{src}: plant")
+    return dict(d)
+
+
+# --------------------------------------------------------------------------- tune JSON
+
+def tune_document(results: Mapping[str, Any], *, arch: str, method: str, all_axes: bool = False) -> dict[str, Any]:
+    """The tune JSON of ``results`` (axis -> TuneResult or its ``to_dict()``).
+
+    One axis (and ``all_axes`` False): that result's JSON ``{"arch", "axis", "gains", ...}``.
+    Otherwise the ``--axis all`` form ``{"arch", "method", "axes": {axis: result}}``.
+
+    Raises
+    ------
+    OptionError
+        No result, or gains the validator refuses (a file the readers would refuse is not written).
+    """
+    if not results:
+        raise OptionError(f"tune JSON of {arch!r}: no tune result to write")
+    docs = {str(a): _as_dict(r) for a, r in results.items()}
+    for a, r in docs.items():
+        check_gains(arch, r.get("gains"), source=f"tune result of {arch!r}, axis {a} (gains)")
+    if len(docs) == 1 and not all_axes:
+        return next(iter(docs.values()))
+    return {"arch": arch, "method": method, "axes": docs}
+
+
+def write_tune(path: str | os.PathLike, results: Mapping[str, Any], *, arch: str, method: str,
+               all_axes: bool = False) -> Path:
+    """Write :func:`tune_document` atomically (an infinite damper as ``null``)."""
+    return write_json(path, tune_document(results, arch=arch, method=method, all_axes=all_axes))
+
+
+def _tune_entries(d: Any, src: str, *, fix: str) -> tuple[str, bool, dict[str, Mapping[str, Any]],
+                                                         dict[str, dict[str, float]]]:
+    """Of a tune or gains JSON: ``(arch, axes form?, {axis or "*": entry}, {axis or "*": gains})``,
+    each entry with its gains validated (``null`` damping -> ``inf``)."""
+    d = _object(d, src, "with 'arch' and 'gains', a mmtool tune result", fix)
+    if "arch" not in d:
+        raise DataError(f"{src}: not a tune result (no 'arch' key); {fix}")
+    arch = d["arch"]
+    if arch not in known_architectures():
+        raise DataError(f"{src}: key 'arch' must be one of {', '.join(known_architectures())}, got {arch!r}; {fix}")
+    if "axes" in d and "gains" not in d:
+        axes = d["axes"]
+        if not isinstance(axes, Mapping) or not axes:
+            raise DataError(f"{src}: 'axes' must map axis names to tune results; {fix}")
+        raw = {}
+        for ax, r in axes.items():
+            if not isinstance(r, Mapping) or "gains" not in r:
+                raise DataError(f"{src}: axes.{ax} has no 'gains'; {fix}")
+            raw[str(ax)] = (r, f"{src} (axes.{ax}.gains)")
+        axes_form = True
+    elif "gains" not in d:
+        raise DataError(f"{src}: missing key 'gains' (have: {', '.join(map(str, d))}); {fix}")
+    else:
+        raw = {str(d.get("axis", "*")): (d, f"{src} (gains)")}
+        axes_form = False
+    entries, gains = {}, {}
+    for ax, (r, where) in raw.items():
+        gains[ax] = _gains(arch, r["gains"], where)
+        entries[ax] = {**r, "gains": _restored(r["gains"], gains[ax])}
+    return arch, axes_form, entries, gains
+
+
+@dataclass(frozen=True)
+class TuneFile:
+    """A tune JSON as read by :func:`read_tune`.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    arch : str
+        Architecture.
+    method : str
+        ``"hinf"`` or ``"manual"`` (of the first axis when the axes differ).
+    axes_form : bool
+        True for the ``--axis all`` form.
+    results : mapping str -> dict
+        Axis -> tune result JSON with its gains validated (``null`` damping -> ``inf``); in
+        the axes form each result has its ``axis`` key.
+    """
+
+    path: str
+    arch: str
+    method: str
+    axes_form: bool
+    results: Mapping[str, Mapping[str, Any]]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": self.path, "arch": self.arch, "method": self.method, "axes_form": self.axes_form,
+                "results": {a: dict(r) for a, r in self.results.items()}}
+
+
+def read_tune(path: str | os.PathLike) -> TuneFile:
+    """Read a ``mmtool tune --json`` result (one axis or ``--axis all``) with its weights, as the
+    report needs it.
+
+    Raises
+    ------
+    DataError
+        Not a tune result, an unknown architecture, gains the validator refuses, an entry
+        without ``weights``; the message names the file and the key.
+    """
+    src = str(path)
+    fix = "give the file of mmtool tune --json"
+    d = read_json(path, "tune JSON")
+    arch, axes_form, entries, _ = _tune_entries(d, src, fix=fix)
+    results: dict[str, Mapping[str, Any]] = {}
+    for ax, r in entries.items():
+        where = f"axes.{ax}" if axes_form else "the result"
+        if "weights" not in r:
+            raise DataError(f"{src}: a tune result needs 'gains' and 'weights' ({where} has: "
+                            f"{', '.join(map(str, r))}); {fix}")
+        results[ax] = dict(r, axis=r.get("axis", ax)) if axes_form else r
+    first = next(iter(results.values()))
+    method = str(d.get("method", first.get("method", "hinf")))
+    return TuneFile(path=src, arch=arch, method=method, axes_form=axes_form, results=results)
+
+
+# --------------------------------------------------------------------------- gains
+
+@dataclass(frozen=True)
+class GainsFile:
+    """The gains of one architecture from a JSON file (:func:`read_gains`).
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    arch : str
+        Architecture.
+    gains : mapping str -> dict
+        ``{axis or "*": gains}`` validated by the architecture (``inf`` for an infinite
+        damper); ``"*"`` (a hand-written file without an axis) applies to every axis.
+    """
+
+    path: str
+    arch: str
+    gains: Mapping[str, Mapping[str, float]]
+
+    def for_axes(self, axes: Sequence[str]) -> dict[str, dict[str, float]]:
+        """``{axis: gains}``: the ``"*"`` gains copied to every one of ``axes``, else as in the file."""
+        if "*" in self.gains:
+            return {a: dict(self.gains["*"]) for a in axes}
+        return {a: dict(g) for a, g in self.gains.items()}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": self.path, "arch": self.arch, "gains": {a: dict(g) for a, g in self.gains.items()}}
+
+
+def read_gains(path: str | os.PathLike) -> GainsFile:
+    """Read the gains of one architecture from any tune JSON or a hand-written file.
+
+    Accepted: a ``mmtool tune --json`` result (``{"arch", "axis", "gains", ...}``), a
+    ``--axis all`` result (``{"arch", "axes": {axis: {"gains"}}}``), or ``{"arch", "gains"}``
+    (no axis: key ``"*"``, the gains apply to every axis).  A damping of ``null`` is an
+    infinite damper (``inf``, zero gain).
+
+    Raises
+    ------
+    DataError
+        Missing or malformed file, unknown ``arch``, missing ``gains``, gains the validator
+        refuses; one line naming the file and the key.
+    """
+    src = str(path)
+    fix = 'give a mmtool tune result or {"arch": ..., "gains": {...}}'
+    arch, _, _, gains = _tune_entries(read_json(path, "gains file"), src, fix=fix)
+    return GainsFile(path=src, arch=arch, gains=gains)
+
+
+# --------------------------------------------------------------------------- experiments JSON
+
+def experiments_document(*, experiment: str, plant: str, axis: str, seed: int, runs: int | None, quick: bool,
+                         config: Any, gains_files: Sequence[str | os.PathLike],
+                         results: Mapping[str, Mapping[str, Any]], table: Any) -> dict[str, Any]:
+    """The experiments JSON (``mmtool experiment --json``, ``experiments.json`` of ``mmtool run``).
+
+    Parameters
+    ----------
+    experiment : str
+        What was run (``"all"``, one kind, or kinds joined by commas).
+    plant : str
+        The plant JSON's path, as given.
+    axis : str
+        Axis of bandwidth, collision and trajectory.
+    seed : int
+        First noise seed.
+    runs : int or None
+        Repetitions (None: the paper's).
+    quick : bool
+        Shortened runs.
+    config : EmulatorConfig or its ``to_dict()``
+        The emulator options the experiments ran with.
+    gains_files : sequence of path-like
+        The gains files, as given.
+    results : mapping
+        ``{experiment key: {arch: result}}`` (results or their ``to_dict()``).
+    table : ComparisonTable or its ``to_dict()``
+    """
+    return {"experiment": experiment, "plant": str(plant), "axis": axis, "seed": seed, "runs": runs,
+            "quick": quick, "config": dict(_as_dict(config)), "gains_files": [str(f) for f in gains_files],
+            "results": {k: {a: _as_dict(r) for a, r in per.items()} for k, per in results.items()},
+            "table": _as_dict(table)}
+
+
+def write_experiments(path: str | os.PathLike, **document: Any) -> Path:
+    """Write :func:`experiments_document` (same keyword arguments) atomically."""
+    return write_json(path, experiments_document(**document))
+
+
+def _config(cfg: Any, src: str, where: str) -> dict[str, Any]:
+    if not isinstance(cfg, Mapping):
+        raise DataError(f"{src}: {where} must be an object of emulator options, got {type(cfg).__name__}; "
+                        f"give the file of mmtool experiment --json")
+    out = dict(cfg)
+    for k in CONFIG_INF_KEYS:
+        if k in out and out[k] is None:
+            out[k] = math.inf
+    return out
+
+
+def read_experiments(path: str | os.PathLike) -> dict[str, Any]:
+    """Read ``mmtool experiment --json`` (or ``mmtool run``'s ``experiments.json``).
+
+    Returns the document with every result's ``settings.gains`` validated by its
+    architecture (``null`` damping -> ``inf``) and ``null`` :data:`CONFIG_INF_KEYS` of
+    ``config`` and ``settings.config`` -> ``inf``.
+
+    Raises
+    ------
+    DataError
+        No ``results`` object, a result that is not an object, gains or options that are not
+        valid; the message names the file and the key.
+    """
+    src = str(path)
+    fix = "give the file of mmtool experiment ... --json"
+    d = read_json(path, "experiments JSON")
+    if not isinstance(d, Mapping) or "results" not in d:
+        raise DataError(f"{src}: not an experiments file (no 'results' key); {fix}")
+    doc = copy.deepcopy(dict(d))
+    if not isinstance(doc["results"], Mapping):
+        raise DataError(f"{src}: key 'results' must be an object {{experiment: {{arch: result}}}}; {fix}")
+    if "config" in doc:
+        doc["config"] = _config(doc["config"], src, "key 'config'")
+    for kind, per in doc["results"].items():
+        if not isinstance(per, Mapping):
+            raise DataError(f"{src}: results.{kind} must be an object of architecture -> result; {fix}")
+        for arch, r in per.items():
+            key = f"results.{kind}.{arch}"
+            if not isinstance(r, Mapping):
+                raise DataError(f"{src}: {key} must be an object (one experiment result); {fix}")
+            st = r.get("settings")
+            if st is None:
+                continue
+            if not isinstance(st, Mapping):
+                raise DataError(f"{src}: {key}.settings must be an object; {fix}")
+            if "gains" in st:
+                g = _gains(arch, st["gains"], f"{src} ({key}.settings.gains)")
+                st["gains"] = _restored(st["gains"], g)
+            if "config" in st:
+                st["config"] = _config(st["config"], src, f"{key}.settings.config")
+    table = doc.get("table")
+    if table is not None and not (isinstance(table, Mapping) and isinstance(table.get("rows", []), list)):
+        raise DataError(f"{src}: key 'table' must be an object with a list 'rows'; {fix}")
+    return doc
