@@ -239,10 +239,9 @@ class EmulatorConfig:
         return self._multiple("robot_delay", self.robot_delay)
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        if not math.isfinite(d["macro_v_max"]):
-            d["macro_v_max"] = None
-        return d
+        """The options by name (``EmulatorConfig(**d)`` rebuilds them); no clip is
+        ``macro_v_max = inf``, written as JSON ``null`` and read back by :mod:`mmtool.contract`."""
+        return asdict(self)
 
 
 @dataclass(frozen=True)

@@ -231,7 +231,7 @@ def tuning_table(tunes: Any, *, title: str | None = None) -> Figure:
         for t in ts:
             g = t.get("gains", {})
             grows.append([_tune_label(t), str(t.get("axis", ""))]
-                         + [("inf" if g[k] is None else f"{_num(g[k]):.5g}") if k in g else "" for k in keys])
+                         + [f"{_num(g[k]):.5g}" if k in g else "" for k in keys])
         _draw_table(a2, ["architecture", "axis"] + [f"{k} [{units.get(k, '')}]" for k in keys], grows,
                     [0.14, 0.05] + [0.1] * len(keys))
         notes = [f"{t.get('arch')}/{t.get('axis')}: {n}" for t in ts for n in t.get("notes", [])]
@@ -551,9 +551,10 @@ def _axis_plant(plant: Any, axis: str):
     return Plant.from_dict(plant, source="plant").axis(axis)
 
 
-def _gains(t: Mapping[str, Any]) -> dict[str, float]:
-    """Contract gains of a tune JSON (``null`` = an infinite ``c``, i.e. a zero force gain)."""
-    return {k: (math.inf if v is None else float(v)) for k, v in t.get("gains", {}).items()}
+def _gains(t: Mapping[str, Any]) -> Mapping[str, Any]:
+    """Contract gains of a tune result (as :func:`mmtool.contract.read_tune` reads them: an
+    infinite damper is ``inf``); the closed loop validates them."""
+    return t.get("gains", {})
 
 
 def _weight(w: Mapping[str, Any], f_hz: np.ndarray) -> np.ndarray:
