@@ -1,30 +1,31 @@
 """The file contract: every JSON file an mmtool command writes, and how commands read it back.
 
-One place for the formats (``docs/files.md``), so that whatever one command writes the
-next one accepts:
+One place for the formats (``docs/contract.md`` section 4), so that whatever one command
+writes the next one accepts:
 
-==================  ==================================  =========================================
-file                written by                          read by
-==================  ==================================  =========================================
-plant JSON          ``identify MANIFEST --json``,       ``tune``, ``experiment``, ``report``,
-                    ``run`` (``plant.json``),           ``emulate identification``, a manifest's
-                    ``emulate`` (``truth.json``)        ``truth``: :func:`load_plant`
-identify JSON       ``identify lowpass2|flexure|        :func:`read_identify_fit`
-(one fit)           stiffness --json``
-identify JSON       ``identify MANIFEST --report-json``, ``report --identify``:
-(manifest)          ``run`` (``identify.json``)         :func:`read_identify_results`
-tune JSON           ``tune --json`` (one axis, or       ``report --tune``: :func:`read_tune`;
-                    ``--axis all``), ``run``            ``experiment``: :func:`read_gains`
-gains JSON          by hand: ``{"arch", "gains"}``      ``experiment``: :func:`read_gains`
-experiments JSON    ``experiment --json``, ``run``      ``report --experiments``:
-                                                        :func:`read_experiments`
-==================  ==================================  =========================================
+=================  =======================================  ========================================
+file               written by                               read by
+=================  =======================================  ========================================
+plant JSON         ``identify MANIFEST --json``, ``run``,   ``tune``, ``experiment``, ``report``,
+                   ``emulate identification`` (truth.json)  ``emulate``, a manifest's ``truth``:
+                                                            :func:`load_plant`
+identify JSON      ``identify lowpass2|flexure|stiffness``  :func:`read_identify_fit`
+(one fit)          ``--json``
+identify JSON      ``identify MANIFEST --report-json``,     ``report --identify``:
+(manifest)         ``run`` (identify.json)                  :func:`read_identify_results`
+tune JSON          ``tune --json`` (one axis or ``--axis``  ``report --tune``: :func:`read_tune`;
+                   ``all``), ``run``                        ``experiment``: :func:`read_gains`
+gains JSON         a tune JSON, or by hand                  ``experiment``: :func:`read_gains`
+experiments JSON   ``experiment --json``, ``run``           ``report --experiments``:
+                                                            :func:`read_experiments`
+=================  =======================================  ========================================
 
 Infinite values: JSON has no ``inf``.  In memory a damping of an infinite damper (a zero
 force gain) is ``inf``; the writers here (through :func:`mmtool.io.write_json`) write it as
 ``null``, and the readers turn ``null`` back into ``inf`` through the one gains validator,
-:func:`mmtool.architectures.registry.check_gains` (the same for the emulator option
-``macro_v_max``: ``null`` = no clip).  Nothing else converts ``null``.
+:func:`mmtool.architectures.registry.check_gains`.  The emulator option ``macro_v_max``
+(:data:`CONFIG_INF_KEYS`) is read back the same way: ``null`` = no clip = ``inf``.  Nowhere
+else does mmtool turn ``null`` into ``inf``.
 
 Every reader refuses a malformed file with one-line :class:`~mmtool.errors.DataError`
 naming the file and the key.  The writers validate the gains they write, so a file they

@@ -1,7 +1,7 @@
-"""The file contract (``mmtool.contract``, ``docs/files.md``): every file an mmtool command
-writes is accepted by every command that reads that kind of file -- designs with an infinite
-damper (a zero force gain, JSON ``null``) included -- and the readers refuse a malformed file
-in one line naming the file and the key.
+"""The file contract (``mmtool.contract``, ``docs/contract.md`` section 4): every file an
+mmtool command writes is accepted by every command that reads that kind of file -- designs
+with an infinite damper (a zero force gain, JSON ``null``) included -- and the readers refuse
+a malformed file in one line naming the file and the key.
 
 The files of ``mmtool run`` are checked the same way in ``tests/test_cli_run.py`` (it runs the
 pipeline once anyway).
@@ -149,7 +149,7 @@ def test_writer_refuses_what_the_readers_refuse(tmp_path):
     assert list(one["axes"]) == ["x"]
 
 
-# moved from tests/test_experiments.py (emulator.experiments.load_gains_file -> contract.read_gains)
+# moved from tests/test_experiments.py (emulator.experiments.gains_file.load_gains_file -> contract.read_gains)
 @pytest.mark.parametrize("doc,expected", [
     ({"arch": "rb", "axis": "x", "gains": {"c_F": 2.0}}, ("rb", {"x": {"c_F": 2.0}})),
     ({"arch": "rb", "gains": {"c_F": 2.0}}, ("rb", {"*": {"c_F": 2.0}})),
