@@ -2,7 +2,10 @@
 
 Layers (imports flow one way)::
 
-    cli -> reports -> tuning / emulator -> sysid -> models, io, errors
+    cli -> pipeline -> reports -> tuning / emulator -> sysid -> contract
+        -> architectures, lti, models, io -> errors, progress
+
+(enforced by ``tests/test_layers.py``).
 
 SI units everywhere inside; frequencies in Hz only in names ending ``_hz``.
 """
