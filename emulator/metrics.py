@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import DataError, OptionError
+from ..lti.bandwidth import bandwidth
 
 __all__ = ["first_time", "settling_time", "rmse", "cutoff_hz", "relative_improvement",
            "quintic", "spiral"]
@@ -70,35 +70,18 @@ def rmse(e) -> float:
     return float(np.sqrt(np.mean(e * e)))
 
 
-def _freqresp(num, den, f_hz):
-    s = 2j * math.pi * np.asarray(f_hz, dtype=float)
-    return np.polyval(num, s) / np.polyval(den, s)
-
-
 def cutoff_hz(num, den, *, f_max_hz: float = 1e3, n: int = 4000) -> float:
     """-3 dB cutoff of a stable continuous transfer function ``num / den`` (descending powers).
 
-    The first frequency where ``|H(j 2 pi f)| = |H(0)| / sqrt(2)`` (log grid from
-    ``1e-4 Hz`` to ``f_max_hz``, the crossing refined by Brent's method); ``inf`` if the
-    magnitude stays above that level up to ``f_max_hz``.
+    The first frequency where ``|H(j 2 pi f)| = |H(0)| / sqrt(2)`` (log grid of ``n`` points
+    from ``1e-4 Hz`` to ``f_max_hz``, the crossing refined by Brent's method:
+    :func:`mmtool.lti.bandwidth.bandwidth`); ``inf`` if the magnitude stays above that level
+    up to ``f_max_hz``.
     """
-    num = np.atleast_1d(np.asarray(num, dtype=float))
-    den = np.atleast_1d(np.asarray(den, dtype=float))
-    H0 = abs(_freqresp(num, den, [0.0])[0]) if den[-1] != 0 else math.inf
-    if not (math.isfinite(H0) and H0 > 0):
-        raise DataError(f"cutoff_hz: DC gain {H0:g} is not finite and positive; the -3 dB "
-                        f"cutoff is undefined (an integrator or a zero at s = 0)")
-    level = H0 / math.sqrt(2.0)
-    f = np.geomspace(1e-4, f_max_hz, n)
-    mag = np.abs(_freqresp(num, den, f))
-    below = mag < level
-    if below[0]:
-        return float(f[0])
-    if not below.any():
-        return math.inf
-    i = int(np.argmax(below))
-    g = lambda lf: abs(_freqresp(num, den, [math.exp(lf)])[0]) - level  # noqa: E731
-    return float(math.exp(brentq(g, math.log(f[i - 1]), math.log(f[i]), xtol=1e-12)))
+    try:
+        return bandwidth((num, den), f_min_hz=1e-4, f_max_hz=f_max_hz, n=n).bandwidth_hz
+    except DataError as e:
+        raise DataError(f"cutoff_hz: {e}") from None
 
 
 def relative_improvement(ours: float | None, other: float | None, *, higher_is_better: bool) -> float | None:

@@ -22,6 +22,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib import rc_context
 
+from ..lti.freqresp import ss_freqresp, tf_freqresp
+
 __all__ = [
     "PAGE", "STYLE", "ARCH_COLORS", "ARCH_LABELS", "as_dict", "IdentTrace",
     "identification_time_series", "identification_bode", "cutoff_boxplots", "stiffness_map",
@@ -101,18 +103,6 @@ def _pm(mean: float, std: float | None, digits: int = 4) -> str:
 
 def _logspace_hz(f_lo: float, f_hi: float, n: int = 600) -> np.ndarray:
     return np.logspace(math.log10(f_lo), math.log10(f_hi), n)
-
-
-def _freqresp(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, f_hz: np.ndarray) -> np.ndarray:
-    """``C (j w I - A)^-1 B + D`` at frequencies ``f_hz`` [Hz], shape (nf, ny, nu)."""
-    from ..tuning.hinfnorm import freqresp
-
-    return freqresp(A, B, C, D, _TWO_PI * np.asarray(f_hz, float))
-
-
-def _tf_response(num: Sequence[float], den: Sequence[float], f_hz: np.ndarray) -> np.ndarray:
-    s = 1j * _TWO_PI * np.asarray(f_hz, float)
-    return np.polyval(np.asarray(num, float), s) / np.polyval(np.asarray(den, float), s)
 
 
 def _db(H: np.ndarray) -> np.ndarray:
@@ -558,9 +548,9 @@ def _gains(t: Mapping[str, Any]) -> Mapping[str, Any]:
 
 
 def _weight(w: Mapping[str, Any], f_hz: np.ndarray) -> np.ndarray:
-    s = 1j * _TWO_PI * f_hz
+    """``W(s) = (K_hf s + w_co) / (s + w_co / K_lf)`` of a weight's JSON at ``f_hz`` [Hz]."""
     wco = _TWO_PI * float(w["wco_hz"])
-    return (float(w["K_hf"]) * s + wco) / (s + wco / float(w["K_lf"]))
+    return tf_freqresp([float(w["K_hf"]), wco], [1.0, wco / float(w["K_lf"])], _TWO_PI * np.asarray(f_hz, float))
 
 
 def _tunes(tunes: Any) -> list[Mapping[str, Any]]:
@@ -603,7 +593,7 @@ def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = 
             w = t["weights"]
             outs = ["e_F", "xp", "u_a"] if get_arch(arch).uses_micro else ["e_F"]
             A, B, C, D = closed_loop_matrices(ax_plant, arch, _gains(t), outputs=outs)
-            H = _freqresp(A, B[:, [0]], C, D[:, [0]], f)[:, :, 0]
+            H = ss_freqresp(A, B[:, [0]], C, D[:, [0]], _TWO_PI * f)[:, :, 0]
             F_ref, F_norm, x_max = float(w["F_ref"]), float(w["F_norm"]), float(w["x_max"])
             bounds = {"e_F": F_norm / (F_ref * np.abs(_weight(w["F"], f))),
                       "xp": x_max / (F_ref * np.abs(_weight(w["x"], f))),
@@ -654,7 +644,7 @@ def force_bode(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = (0.1
             return fig
         for t in ts:
             A, B, C, D = _closed_F(plant, t)
-            H = _freqresp(A, B[:, [0]], C[[0]], D[[0]][:, [0]], f)[:, 0, 0]
+            H = ss_freqresp(A, B[:, [0]], C[[0]], D[[0]][:, [0]], _TWO_PI * f)[:, 0, 0]
             col = _arch_color(t["arch"])
             ls = "-" if t.get("method", "hinf") == "hinf" else "-."
             bw = _num(t.get("bandwidth_hz"))
@@ -663,7 +653,7 @@ def force_bode(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = (0.1
                         label=f"{_tune_label(t)}: bandwidth {bw:.3g} Hz, peak {pk:.2f} dB")
             ap.semilogx(f, _phase_deg(H), ls, color=col)
             if math.isfinite(bw):
-                am.plot([bw], [_db(_freqresp(A, B[:, [0]], C[[0]], D[[0]][:, [0]], np.array([bw])))[0, 0, 0]],
+                am.plot([bw], [_db(ss_freqresp(A, B[:, [0]], C[[0]], D[[0]][:, [0]], [_TWO_PI * bw]))[0, 0, 0]],
                         "o", color=col, ms=5)
         am.axhline(-3.0, color="k", lw=0.8, ls=":", label="-3 dB")
         am.set_ylabel("|F / F_des| [dB]")
@@ -758,8 +748,8 @@ def bandwidth_experiment_figure(experiments: Any, *, title: str | None = None) -
             c = r.get("cutoff_hz", {})
             fm = _logspace_hz(0.1, f_hi, 500)
             for k, run in enumerate(r.get("runs", [])):
-                H = _tf_response(run["num"], run["den"], fm)
-                H0 = _tf_response(run["num"], run["den"], np.array([1e-6]))[0]
+                H = tf_freqresp(run["num"], run["den"], _TWO_PI * fm)
+                H0 = tf_freqresp(run["num"], run["den"], _TWO_PI * np.array([1e-6]))[0]
                 lab = (f"{arch}: cutoff {_pm(_num(c.get('mean')), _num(c.get('std')))} Hz "
                        f"(n={c.get('n', len(r.get('runs', [])))})") if k == 0 else None
                 am.semilogx(fm, _db(H / H0), color=col, lw=1.0, label=lab)

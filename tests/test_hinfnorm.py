@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mmtool.errors import DataError, OptionError
-from mmtool.tuning.hinfnorm import (NormResult, as_abcd, hinf_norm, hinf_norm_bisection, sigma_max,
-                                    spectral_abscissa)
+from mmtool.lti.freqresp import sigma_max
+from mmtool.tuning.hinfnorm import NormResult, as_abcd, hinf_norm, hinf_norm_bisection, spectral_abscissa
 
 s = control.tf("s")
 
@@ -157,17 +157,3 @@ def test_conversions_and_errors():
         hinf_norm((np.array([[np.nan]]), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))))
     d = hinf_norm(1 / (s + 1)).to_dict()
     assert set(d) == {"gamma", "peak_w", "peak_hz", "stable", "abscissa", "method"}
-
-
-def test_freqresp_matches_python_control_and_gives_D_at_infinity():
-    from mmtool.tuning.hinfnorm import freqresp
-
-    rng = np.random.default_rng(3)
-    A = rng.standard_normal((5, 5)) - 6.0 * np.eye(5)
-    B, C, D = rng.standard_normal((5, 3)), rng.standard_normal((2, 5)), rng.standard_normal((2, 3))
-    sys = control.ss(A, B, C, D)
-    w = np.array([0.0, 0.3, 2.0, 17.0])
-    G = freqresp(A, B, C, D, np.append(w, np.inf))
-    ref = np.moveaxis(np.asarray(sys(1j * w)), -1, 0)  # (ny, nu, nw) -> (nw, ny, nu)
-    np.testing.assert_allclose(G[:-1], ref, rtol=1e-10, atol=1e-12)
-    np.testing.assert_array_equal(G[-1], D)

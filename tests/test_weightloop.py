@@ -12,8 +12,7 @@ from mmtool.architectures.registry import get
 from mmtool.tuning.loops import closed_loop_matrices
 from mmtool.tuning.synthesis import synthesis_plant
 from mmtool.tuning.hinfnorm import hinf_norm
-from mmtool.tuning.weightloop import (MANUAL_RECIPE, analyse, bandwidth, design_wco, step_overshoot, tune,
-                                      weight_loop)
+from mmtool.tuning.weightloop import MANUAL_RECIPE, analyse, design_wco, step_overshoot, tune, weight_loop
 from mmtool.tuning.weights import paper_weights
 
 PLANT = default_plant()
@@ -24,20 +23,6 @@ UNIFIED = {"c_F_M": 1652.0, "c_F_mu": 560.3, "k_x": 1.0, "c_x": -0.985, "T_filte
 def _ss2(wn, zeta, K=1.0):
     A = np.array([[0.0, 1.0], [-wn * wn, -2 * zeta * wn]])
     return A, np.array([[0.0], [K * wn * wn]]), np.array([[1.0, 0.0]]), np.array([[0.0]])
-
-
-def test_bandwidth_of_known_systems():
-    a = 2 * math.pi * 5.0  # first order a/(s+a): -3 dB exactly at 5 Hz, no peak
-    bw = bandwidth(np.array([[-a]]), np.array([[a]]), np.array([[1.0]]), np.array([[0.0]]))
-    assert bw.bandwidth_hz == pytest.approx(5.0, rel=1e-8)
-    assert bw.peak_db == pytest.approx(0.0, abs=1e-9) and bw.crossings_hz == pytest.approx((5.0,))
-    # second order, zeta = 0.2: -3 dB at wn sqrt(1 - 2z^2 + sqrt(4z^4 - 4z^2 + 2)), peak 1/(2 z sqrt(1-z^2))
-    z, wn = 0.2, 2 * math.pi * 10.0
-    bw = bandwidth(*_ss2(wn, z, K=3.0))
-    f3 = wn * math.sqrt(1 - 2 * z * z + math.sqrt(4 * z ** 4 - 4 * z * z + 2)) / (2 * math.pi)
-    assert bw.bandwidth_hz == pytest.approx(f3, rel=1e-8)
-    assert bw.peak_db == pytest.approx(20 * math.log10(1 / (2 * z * math.sqrt(1 - z * z))), rel=1e-6)
-    assert bw.shoulder_db is None
 
 
 def test_step_overshoot_of_a_second_order_system():

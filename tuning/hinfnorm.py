@@ -31,12 +31,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import DataError, OptionError
+from ..lti.freqresp import StateSpaceResponse, check_abcd
 
-__all__ = ["NormResult", "hinf_norm", "hinf_norm_bisection", "spectral_abscissa", "sigma_max", "freqresp",
-           "as_abcd"]
+__all__ = ["NormResult", "hinf_norm", "hinf_norm_bisection", "spectral_abscissa", "as_abcd"]
 
 
 @dataclass(frozen=True)
@@ -84,16 +83,7 @@ def as_abcd(sys: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         A continuous-time system.
     """
     if isinstance(sys, (tuple, list)) and len(sys) == 4:
-        if np.asarray(sys[0]).size == 0:
-            D = np.atleast_2d(np.asarray(sys[3], dtype=float))
-            p, m = D.shape
-            return np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0)), D
-        A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in sys)
-        n = A.shape[0]
-        if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (C.shape[0], B.shape[1]):
-            raise DataError(f"state-space matrices have inconsistent shapes A{A.shape} B{B.shape} "
-                            f"C{C.shape} D{D.shape}; need A (n, n), B (n, m), C (p, n), D (p, m)")
-        return A, B, C, D
+        return check_abcd(*sys)
     import control
 
     if isinstance(sys, control.TransferFunction):
@@ -115,39 +105,6 @@ def spectral_abscissa(A: Any) -> float:
     if A.size == 0:
         return -math.inf
     return float(np.max(np.linalg.eigvals(A).real))
-
-
-def freqresp(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Frequency response ``G(j w) = C (j w I - A)^-1 B + D``, shape ``(len(w), ny, nu)``.
-
-    One Hessenberg reduction of ``A`` and a complex solve per frequency ``w`` [rad/s];
-    ``w = inf`` gives ``D``.
-    """
-    w = np.atleast_1d(np.asarray(w, dtype=float))
-    A = np.asarray(A, dtype=float)
-    B = np.atleast_2d(np.asarray(B, dtype=float))
-    C = np.atleast_2d(np.asarray(C, dtype=float))
-    D = np.atleast_2d(np.asarray(D, dtype=float))
-    out = np.empty((w.size,) + D.shape, dtype=complex)
-    n = A.shape[0]
-    if n == 0:
-        out[:] = D
-        return out
-    H, Q = scipy.linalg.hessenberg(A, calc_q=True)
-    Bh = Q.T @ B
-    Ch = C @ Q
-    eye = np.eye(n)
-    for k, wk in enumerate(w):
-        out[k] = D if not np.isfinite(wk) else Ch @ np.linalg.solve(1j * wk * eye - H, Bh) + D
-    return out
-
-
-def sigma_max(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Largest singular value of ``G(j w) = C (j w I - A)^-1 B + D`` at each frequency ``w`` [rad/s]."""
-    G = freqresp(A, B, C, D, w)
-    if G[0].size == 0:
-        return np.zeros(G.shape[0])
-    return np.linalg.norm(G, 2, axis=(1, 2))
 
 
 def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True) -> NormResult:
@@ -243,7 +200,8 @@ def hinf_norm_bisection(sys: Any, *, tol: float = 1e-10, max_iter: int = 100) ->
         else:
             cand.append(abs(lam.real))
     cand = np.array(cand)
-    vals = sigma_max(A, B, C, D, cand)
+    sigma_max = StateSpaceResponse(A, B, C, D).sigma_max
+    vals = sigma_max(cand)
     k = int(np.argmax(vals))
     lb, wpk = float(vals[k]), float(cand[k])
     if dnorm > lb:
@@ -264,13 +222,13 @@ def hinf_norm_bisection(sys: Any, *, tol: float = 1e-10, max_iter: int = 100) ->
         wi = np.sort(ev[(np.abs(ev.real) < 1e-8 * scale) & (ev.imag >= 0)].imag)
         if wi.size < 2:
             if wi.size == 1:  # a tangent crossing: the peak is there
-                v = float(sigma_max(A, B, C, D, wi)[0])
+                v = float(sigma_max(wi)[0])
                 if v > lb:
                     lb, wpk = v, float(wi[0])
                     continue
             break
         mids = 0.5 * (wi[:-1] + wi[1:])
-        vals = sigma_max(A, B, C, D, mids)
+        vals = sigma_max(mids)
         k = int(np.argmax(vals))
         if vals[k] <= lb * (1.0 + tol):
             break

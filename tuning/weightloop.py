@@ -30,25 +30,23 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg
-from scipy.optimize import brentq
 
-from ..errors import InfeasibleError, OptionError, UnstableError
+from ..errors import DataError, InfeasibleError, OptionError, UnstableError
+from ..lti.bandwidth import Bandwidth, bandwidth
 from ..models import AxisPlant, Plant
 from ..progress import report
 from ..architectures.registry import get
 from .loops import closed_loop_matrices
 from .plant import plant_variants
 from .synthesis import T_FILTER_BOUNDS, controller_structure, generalized_plant, synthesis_plant
-from .hinfnorm import freqresp, hinf_norm, spectral_abscissa
+from .hinfnorm import hinf_norm, spectral_abscissa
 from .weights import WeightSet, paper_weights
 
 __all__ = [
     "TuneResult",
     "LoopAnalysis",
-    "Bandwidth",
     "WeightLoopResult",
     "analyse",
-    "bandwidth",
     "step_overshoot",
     "weight_loop",
     "design_wco",
@@ -73,85 +71,6 @@ _TWO_PI = 2.0 * math.pi
 
 
 # --------------------------------------------------------------------------- analysis
-
-def _freqresp_siso(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, w: np.ndarray) -> np.ndarray:
-    """``C (j w I - A)^-1 B + D`` for a SISO system at frequencies ``w`` [rad/s]."""
-    return freqresp(A, B, C, D, w)[:, 0, 0]
-
-
-@dataclass(frozen=True)
-class Bandwidth:
-    """-3 dB figures of a closed loop ``F_des -> F``.
-
-    Attributes
-    ----------
-    bandwidth_hz : float
-        First frequency where ``|T| = |T(0)|/sqrt(2)`` [Hz] (``inf``: never below up to the grid's end).
-    crossings_hz : tuple of float
-        Every crossing of that level up to the grid's end [Hz] (more than one: ``|T|`` rises above
-        -3 dB again, e.g. at a resonance).
-    peak_db, peak_hz : float
-        Resonance peak ``20 log10(||T||_inf / |T(0)|)`` [dB] (0: none) and its frequency [Hz].
-    shoulder_db, shoulder_hz : float or None
-        The lowest local minimum of ``20 log10(|T|/|T(0)|)`` below ``bandwidth_hz`` (a plateau or dip
-        that stays above -3 dB) and its frequency; ``None`` if ``|T|`` falls monotonically.  A shoulder
-        close to -3 dB means the -3 dB bandwidth would jump down to ``shoulder_hz`` under a small change.
-    """
-
-    bandwidth_hz: float
-    crossings_hz: tuple[float, ...]
-    peak_db: float
-    peak_hz: float
-    shoulder_db: float | None
-    shoulder_hz: float | None
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"bandwidth_hz": self.bandwidth_hz, "crossings_hz": list(self.crossings_hz),
-                "peak_db": self.peak_db, "peak_hz": self.peak_hz,
-                "shoulder_db": self.shoulder_db, "shoulder_hz": self.shoulder_hz}
-
-
-def bandwidth(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *,
-              f_min_hz: float = 1e-3, f_max_hz: float = 1e3, n: int = 1500) -> Bandwidth:
-    """-3 dB bandwidth, crossings, resonance peak and shoulder of a stable SISO system.
-
-    The bandwidth is the first frequency where ``|T(j w)| = |T(0)| / sqrt(2)`` (grid of ``n``
-    log-spaced points in ``[f_min_hz, f_max_hz]``, every crossing refined by Brent's method);
-    ``inf`` if ``|T|`` stays above that level up to ``f_max_hz``.  The peak uses the exact norm.
-    """
-    A, B, C = np.atleast_2d(A), np.atleast_2d(B), np.atleast_2d(C)
-    D = float(np.asarray(D).ravel()[0])
-    T0 = abs(_freqresp_siso(A, B, C, D, np.array([0.0]))[0])
-    if not (T0 > 0 and math.isfinite(T0)):
-        raise UnstableError(f"closed loop has DC gain {T0:g}; the bandwidth is undefined")
-    level = T0 / math.sqrt(2.0)
-    f = np.geomspace(f_min_hz, f_max_hz, n)
-    mag = np.abs(_freqresp_siso(A, B, C, D, _TWO_PI * f))
-
-    def refine(i: int) -> float:
-        fun = lambda lf: abs(_freqresp_siso(A, B, C, D, np.array([_TWO_PI * math.exp(lf)]))[0]) - level  # noqa: E731
-        return math.exp(brentq(fun, math.log(f[i - 1]), math.log(f[i]), xtol=1e-10))
-
-    below = mag < level
-    flips = np.nonzero(below[1:] != below[:-1])[0] + 1
-    crossings = tuple(refine(int(i)) for i in flips)
-    if below[0]:
-        crossings = (f_min_hz,) + crossings
-    bw = crossings[0] if crossings else math.inf
-    k_end = int(np.argmax(below)) if below.any() else n
-    seg = mag[:k_end]
-    loc = [i for i in range(1, seg.size - 1) if seg[i] < seg[i - 1] and seg[i] <= seg[i + 1]]
-    if loc:
-        j = min(loc, key=lambda i: seg[i])
-        shoulder_db, shoulder_hz = 20.0 * math.log10(seg[j] / T0), float(f[j])
-    else:
-        shoulder_db = shoulder_hz = None
-    nr = hinf_norm((A, B, C, np.array([[D]])))
-    peak = max(nr.gamma, T0)
-    return Bandwidth(bandwidth_hz=bw, crossings_hz=crossings, peak_db=20.0 * math.log10(peak / T0),
-                     peak_hz=nr.peak_hz if nr.gamma > T0 else 0.0,
-                     shoulder_db=shoulder_db, shoulder_hz=shoulder_hz)
-
 
 def step_overshoot(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *,
                    t_end: float | None = None) -> float:
@@ -262,7 +181,12 @@ def analyse(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: Wei
     loop_alpha = spectral_abscissa(A)
     stable = bool(alpha < 0 and loop_alpha < 0)
     if stable:
-        bw = bandwidth(A, B[:, [0]], C, D[:, [0]])
+        siso = (A, B[:, [0]], C, D[:, [0]])
+        nr = hinf_norm(siso)
+        try:
+            bw = bandwidth(siso, peak=(nr.gamma, nr.peak_hz))
+        except DataError as e:
+            raise UnstableError(f"closed loop F_des -> F: {e}") from None
     else:
         bw = Bandwidth(math.nan, (), math.nan, math.nan, None, None)
     return LoopAnalysis(gamma=full.gamma, channel_norms=norms, binding=binding, stable=stable,
