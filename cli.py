@@ -527,7 +527,7 @@ def tune_cmd(
     from .architectures.registry import get as get_arch
     from .contract import load_plant, write_tune
     from .errors import OptionError
-    from .tuning.weightloop import METHODS, tune
+    from .tuning.tune import METHODS, tune
 
     units = get_arch(arch).units
     if method not in METHODS:

@@ -136,7 +136,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     from .io import atomic_write_text
     from .reports.pdf import build_report
     from .sysid.manifest import identify_manifest
-    from .tuning.weightloop import tune
+    from .tuning.tune import tune
 
     if lf_method not in ("manual", "hinf"):
         raise OptionError(f"--lf-method: must be manual or hinf, got {lf_method!r}")

@@ -17,7 +17,7 @@ import time
 from mmtool.models import default_plant
 from mmtool.tuning.synthesis import controller_structure, generalized_plant
 from mmtool.tuning.hinfstruct import hinfstruct
-from mmtool.tuning.weightloop import tune
+from mmtool.tuning.tune import tune
 
 
 def main() -> None:

@@ -165,7 +165,7 @@ def test_registry_refuses_duplicates_and_protects_the_papers(pi_macro):
 def test_an_architecture_defined_here_alone_is_tuned_exported_and_emulated(pi_macro):
     """One new specification entry, nothing else: tune (H-infinity weight loop), export, emulate."""
     from mmtool.emulator.experiments.collision import collision_experiment
-    from mmtool.tuning.weightloop import tune
+    from mmtool.tuning.tune import tune
 
     plant = default_plant()
     r = tune(plant, arch="pi_macro", axis="x", export_rate_hz=1000.0, starts=1, rel_tol=0.05, seed=0)

@@ -178,12 +178,12 @@ def _interrupting(real, exc):
 def test_failure_mid_way_leaves_existing_output_intact(setup, tmp_path, monkeypatch, command, exc, code, message):
     import mmtool.sysid.lowpass2 as lowpass2
     import mmtool.sysid.manifest as manifest
-    import mmtool.tuning.weightloop as weightloop
+    import mmtool.tuning.tune as tune_module
 
     out = tmp_path / "out.json"
     out.write_text(OLD)
     if command == "tune":
-        mod, name = weightloop, "tune"
+        mod, name = tune_module, "tune"
         args = ["tune", str(setup / "plant.json"), "--arch", "rb", "--json", str(out), "--starts", "1"]
     elif command == "identify-lowpass2":
         mod, name = lowpass2, "identify_lowpass2"
@@ -203,10 +203,10 @@ def test_failure_mid_way_leaves_existing_output_intact(setup, tmp_path, monkeypa
 
 
 def test_with_progress_bars_the_error_is_the_last_stderr_line(setup, tmp_path, monkeypatch):
-    import mmtool.tuning.weightloop as weightloop
+    import mmtool.tuning.tune as tune_module
 
-    wrapper, calls = _interrupting(weightloop.tune, KeyboardInterrupt())
-    monkeypatch.setattr(weightloop, "tune", wrapper)
+    wrapper, calls = _interrupting(tune_module.tune, KeyboardInterrupt())
+    monkeypatch.setattr(tune_module, "tune", wrapper)
     out = tmp_path / "out.json"
     out.write_text(OLD)
     res = runner.invoke(app, ["tune", str(setup / "plant.json"), "--arch", "rb", "--json", str(out),
@@ -264,7 +264,7 @@ def test_closed_stdout_cuts_the_summary_not_the_command(tmp_path):
 def test_interrupted_run_keeps_previous_outputs(setup, tmp_path, monkeypatch):
     """Ctrl-C in the tuning stage of ``mmtool run``: exit 130; the finished identification files are
     complete, every file of an earlier run that the run had not reached yet is untouched."""
-    import mmtool.tuning.weightloop as weightloop
+    import mmtool.tuning.tune as tune_module
     from mmtool.contract import load_plant
     from mmtool.pipeline import OUTPUT_FILES
 
@@ -276,7 +276,7 @@ def test_interrupted_run_keeps_previous_outputs(setup, tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(weightloop, "tune", interrupted)
+    monkeypatch.setattr(tune_module, "tune", interrupted)
     res = runner.invoke(app, ["-q", "run", str(setup / "rec/manifest.toml"), "--out", str(out), "--quick",
                               "--no-experiments"])
     assert res.exit_code == 130, res.output

@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from mmtool.models import default_plant
 from mmtool.reports import figures as F
 from mmtool.sysid.simulate import lsim_ct
-from mmtool.tuning.weightloop import analyse
+from mmtool.tuning.analysis import analyse
 from mmtool.tuning.weights import paper_weights
 
 #: Fixed designs of the default X axis (from mmtool tune / the manual recipe; values rounded).

@@ -26,7 +26,7 @@ from mmtool.contract import (load_plant, read_experiments, read_gains, read_iden
 from mmtool.emulator.experiments.common import DEFAULT_CONFIG  # noqa: E402
 from mmtool.errors import DataError, OptionError  # noqa: E402
 from mmtool.models import Plant, default_plant  # noqa: E402
-from mmtool.tuning.weightloop import analyse  # noqa: E402
+from mmtool.tuning.analysis import analyse  # noqa: E402
 from mmtool.tuning.weights import paper_weights  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "default"

@@ -46,7 +46,7 @@ from mmtool.sysid.experiment import Experiment
 from mmtool.sysid.srivc import srivc
 from mmtool.tuning.generalized import GeneralizedPlant
 from mmtool.tuning.hinfstruct import hinfstruct
-from mmtool.tuning.weightloop import tune
+from mmtool.tuning.tune import tune
 
 runner = CliRunner()
 FS = 1000.0

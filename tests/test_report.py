@@ -15,7 +15,7 @@ from mmtool.contract import save_plant
 from mmtool.io import write_json
 from mmtool.models import default_plant
 from mmtool.reports.pdf import build_report, render_report
-from mmtool.tuning.weightloop import analyse
+from mmtool.tuning.analysis import analyse
 from mmtool.tuning.weights import paper_weights
 
 GAINS = {

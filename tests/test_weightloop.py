@@ -12,7 +12,10 @@ from mmtool.architectures.registry import get
 from mmtool.tuning.loops import closed_loop_matrices
 from mmtool.tuning.synthesis import synthesis_plant
 from mmtool.tuning.hinfnorm import hinf_norm
-from mmtool.tuning.weightloop import MANUAL_RECIPE, analyse, design_wco, step_overshoot, tune, weight_loop
+from mmtool.tuning.analysis import analyse, step_overshoot
+from mmtool.tuning.manual import MANUAL_RECIPE
+from mmtool.tuning.tune import tune
+from mmtool.tuning.weightloop import design_wco, weight_loop
 from mmtool.tuning.weights import paper_weights
 
 PLANT = default_plant()
