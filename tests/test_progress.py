@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mmtool.cli import app, progress_renderer
-from mmtool.io import save_plant
+from mmtool.contract import save_plant
 from mmtool.models import default_plant
 from mmtool.tuning.tune import tune
 from mmtool.tuning.weightloop import _bisections, _expansions
