@@ -3,7 +3,7 @@
 Layers (imports flow one way)::
 
     cli -> pipeline -> reports -> tuning / emulator -> sysid -> contract
-        -> architectures, lti, models, io -> errors, progress
+        -> architectures -> lti, models, io -> errors, progress
 
 (enforced by ``tests/test_layers.py``).
 

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.signal
 
 from ..errors import OptionError
+from ..lti.freqresp import dtf_freqresp
 from .registry import get
 from .spec import COMMANDS, SIGNALS, Architecture
 
@@ -84,8 +85,7 @@ class DiscreteBlock:
 
     def freqresp(self, f_hz: np.ndarray, rate_hz: float) -> np.ndarray:
         """Frequency response at ``f_hz`` [Hz] for the sample rate ``rate_hz`` [Hz]."""
-        zi = np.exp(-2j * math.pi * np.asarray(f_hz, float) / rate_hz)  # z^-1
-        return np.polyval(self.b[::-1], zi) / np.polyval(self.a[::-1], zi)
+        return dtf_freqresp(self.b, self.a, f_hz, rate_hz)
 
     def to_dict(self) -> dict[str, Any]:
         return {"input": self.input, "output": self.output, "law": self.law,
