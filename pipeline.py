@@ -40,12 +40,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from .architectures.paper import PAPER_NAMES
 from .errors import OptionError, PlantError
 from .progress import Progress, report
 
 __all__ = ["RunResult", "run_pipeline", "OUTPUT_FILES", "ARCHS"]
 
-ARCHS = ("unified", "lf", "rb")
+ARCHS = PAPER_NAMES
 OUTPUT_FILES = ("plant.json", "identify.json", "tune_unified.json", "tune_lf.json", "tune_rb.json",
                 "experiments.json", "comparison.csv", "report.pdf")
 

@@ -203,7 +203,7 @@ def experiment_traces(experiments: Any) -> tuple[dict[str, list[ExperimentTrace]
             if n == 0 or any(sig[k].size != n for k in ("F", "F_des")) or sig["xp"].size not in (0, n):
                 lacking.append(f"{key} {arch}")
                 continue
-            xp = None if arch == "rb" or sig["xp"].size == 0 else sig["xp"]
+            xp = None if sig["xp"].size == 0 else sig["xp"]
             out.setdefault(key, []).append(ExperimentTrace(arch=arch, t=sig["t"], F=sig["F"], F_des=sig["F_des"],
                                                            xp=xp))
     notes = []

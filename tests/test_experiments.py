@@ -250,7 +250,8 @@ def test_collision_runs_for_every_architecture_deterministically():
         assert run.impact_velocity > 0
         res[arch] = r
     tr = res["rb"].trace  # first run, every TRACE_EVERY = 2nd sample (2 ms), the signals the report draws
-    assert set(tr) == {"t", "F", "F_des", "xp"} and all(len(v) == 500 for v in tr.values())
+    assert set(tr) == {"t", "F", "F_des", "xp"} and all(len(tr[k]) == 500 for k in ("t", "F", "F_des"))
+    assert tr["xp"] == () and len(res["unified"].trace["xp"]) == 500  # rb holds its micro: no xp drawn
     assert tr["t"][1] == pytest.approx(2e-3) and set(tr["F_des"]) == {20.0}
     for a in GAINS:  # the drawn impact peak is the run's (within 1 %)
         assert max(res[a].trace["F"]) == pytest.approx(res[a].runs[0].max_force, rel=0.01)

@@ -1,6 +1,6 @@
 """The paper's manual tuning recipe of the lf architecture (:func:`manual_lf`).
 
-Manual method (lf only; the paper's recipe, details fixed by DESIGN.md section 4):
+Manual method (lf only; the paper's recipe, details fixed in ``docs/tuning.md`` section 4):
 step 1, macro held (its modes are then uncontrollable and left out of the
 stability check), raise the force gain ``1/c_F`` until the force step response
 overshoots by 1 %; step 2, with ``T_filter = 10 ms`` and ``k_d = 0.1 s x k_p``,
@@ -20,7 +20,7 @@ from .loops import closed_loop_matrices
 
 __all__ = ["MANUAL_RECIPE", "manual_lf"]
 
-#: Choices of the manual lf recipe (the paper leaves them open; DESIGN.md section 4).
+#: Choices of the manual lf recipe (the paper leaves them open; ``docs/tuning.md`` section 4).
 MANUAL_RECIPE = {
     "step1_overshoot": 0.01,     # force overshoot that ends step 1 (macro held)
     "step2_overshoot": 0.10,     # force overshoot that ends step 2
@@ -110,7 +110,7 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None) -> 
     A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"])
     final_os = step_overshoot(A, B[:, [0]], C, D[:, [0]])
     notes = [
-        f"manual lf recipe (paper, details per DESIGN.md section 4): step 1 with the macro held "
+        f"manual lf recipe (paper, details per docs/tuning.md section 4): step 1 with the macro held "
         f"(k_p = k_d = 0; its modes left out of the stability check) raises 1/c_F until the force step "
         f"overshoots by {100 * rc['step1_overshoot']:g} %: c_F = {c_F:.6g} N s/m",
         f"step 2: T_filter = {T * 1e3:g} ms, k_d = {ratio:g} s x k_p, raise k_p until the force overshoot "

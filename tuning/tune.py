@@ -97,7 +97,7 @@ class TuneResult:
         return self.analysis.stable and all(r["stable"] for r in self.robust)
 
     def to_dict(self) -> dict[str, Any]:
-        """Contract JSON (DESIGN.md section 6) plus the figures behind it."""
+        """Contract JSON (``docs/contract.md`` section 4) plus the figures behind it."""
         an = self.analysis
         d: dict[str, Any] = {
             "arch": self.arch,
@@ -139,7 +139,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
          wco_x_hz: float | None = None, export_rate_hz: float | None = None, starts: int = 8,
          warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01, K_hf_F: float | None = None,
          weights: WeightSet | None = None, progress=None) -> TuneResult:
-    """Tune ``arch`` on one axis of ``plant`` (DESIGN.md section 4).
+    """Tune ``arch`` on one axis of ``plant`` (``docs/tuning.md``).
 
     Parameters
     ----------

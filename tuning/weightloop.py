@@ -1,6 +1,6 @@
 """Weight loop: the largest force-weight crossover ``w_co,F`` a design can meet (:func:`weight_loop`).
 
-H-infinity method (DESIGN.md section 4; paper section "Controller Synthesis"):
+H-infinity method (``docs/tuning.md`` sections 2-3; paper section "Controller Synthesis"):
 raise the force-weight crossover ``w_co,F`` until the best achievable
 ``gamma = ||T_{r -> [p_F, p_x, p_v]}||_inf`` reaches 1, and report the last
 ``w_co,F`` with ``gamma < 1`` and its gains.  The search is a bisection on

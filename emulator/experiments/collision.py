@@ -145,7 +145,7 @@ def collision_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
             v_imp = float(rec.true["vM"][k] + rec.true["vp"][k])
         out.append(CollisionRun(seed=s, impact_velocity=v_imp, **mt))
         if i == 0:
-            trace = decimated_trace(rec, F_des)
+            trace = decimated_trace(rec, F_des, has_xp=get_arch(arch).uses_micro)
     report(progress, f"collision {arch} gap {gap * 1e3:g} mm", len(seeds), len(seeds))
     summary = {k: Summary.of([getattr(r, k) for r in out]) for k in _COLLISION_METRICS}
     settings = {"inside_rom": inside, "rom_m": plant.rom_m, "metrics": metrics.to_dict(),

@@ -126,7 +126,7 @@ def in_contact_state(plant: AxisPlant, force: float) -> tuple[State, float]:
 TRACE_EVERY = 2
 
 
-def decimated_trace(rec, F_des, every: int = TRACE_EVERY) -> dict[str, tuple[float, ...]]:
+def decimated_trace(rec, F_des, every: int = TRACE_EVERY, *, has_xp: bool = True) -> dict[str, tuple[float, ...]]:
     """The signals the report draws of one run, every ``every``-th sample.
 
     Parameters
@@ -137,16 +137,20 @@ def decimated_trace(rec, F_des, every: int = TRACE_EVERY) -> dict[str, tuple[flo
         Desired force [N] (a constant or one value per sample).
     every : int
         Keep every ``every``-th sample (from the first).
+    has_xp : bool
+        False for an architecture that holds the micro: ``xp`` is then left empty (its
+        passive-side deflection is not a controlled signal and is not drawn).
 
     Returns
     -------
     dict
-        ``t`` [s], measured ``F`` [N], ``F_des`` [N], measured ``xp`` [m], equal lengths.
+        ``t`` [s], measured ``F`` [N], ``F_des`` [N], measured ``xp`` [m] (empty without
+        ``has_xp``), equal lengths.
     """
     sl = slice(None, None, max(1, int(every)))
     Fd = np.broadcast_to(np.asarray(F_des, dtype=float), rec.t.shape)
     return {"t": tuple(rec.t[sl].tolist()), "F": tuple(rec.measured["F"][sl].tolist()),
-            "F_des": tuple(Fd[sl].tolist()), "xp": tuple(rec.measured["xp"][sl].tolist())}
+            "F_des": tuple(Fd[sl].tolist()), "xp": tuple(rec.measured["xp"][sl].tolist()) if has_xp else ()}
 
 
 def run_checked(emu: AxisEmulator, ctrl, duration: float, *, what: str, arch: str,

@@ -119,7 +119,7 @@ def trajectory_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any],
         mt = trajectory_metrics(F_des, rec.measured["F"], rec.measured["xp"], has_xp=get_arch(arch).uses_micro)
         out.append(TrajectoryRun(seed=s, **mt))
         if i == 0:
-            trace = decimated_trace(rec, F_des)
+            trace = decimated_trace(rec, F_des, has_xp=get_arch(arch).uses_micro)
     report(progress, f"trajectory {arch}", len(seeds), len(seeds))
     summary = {k: Summary.of([getattr(r, k) for r in out])
                for k in ("max_force_error", "force_rmse", "xp_rmse", "overshoot")}
