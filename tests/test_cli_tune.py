@@ -33,6 +33,10 @@ def test_tune_rb_writes_the_contract_json_and_export(plant_file, tmp_path):
     assert d["weights"]["F_ref"] == 1.0 and d["weights"]["F_norm"] == 20.0
     assert d["gamma"] < 1 and 1.0 < d["bandwidth_hz"] < 2.0
     assert d["export"]["blocks"]["force_macro"]["b"] == [pytest.approx(1 / d["gains"]["c_F"])]
+    c = d["curves"]  # what the report draws: rb has the force channel only
+    assert set(c) == {"f_hz", "F", "channels", "step"} and set(c["channels"]) == {"e_F"}
+    assert len(c["f_hz"]) == len(c["F"]["mag"]) == 400 and c["F"]["bandwidth_hz"] == pytest.approx(d["bandwidth_hz"], rel=1e-5)
+    assert c["step"]["F_step"] == 20.0 and c["step"]["F"][-1] == pytest.approx(20.0, rel=1e-3)
     assert "rb (hinf), axis x: bandwidth" in res.stdout and "c_F" in res.stdout and "wrote" in res.stdout
 
 
@@ -46,6 +50,7 @@ def test_tune_manual_lf_all_axes(plant_file, tmp_path):
     for a, r in d["axes"].items():
         assert r["axis"] == a and r["method"] == "manual" and r["stable"]
         assert r["gains"]["T_filter"] == 0.01
+        assert set(r["curves"]["channels"]) == {"e_F", "x_err", "u_a"}
     assert res.stdout.count("lf (manual), axis") == 3
 
 

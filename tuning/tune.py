@@ -16,7 +16,7 @@ from typing import Any, Sequence
 from ..architectures.registry import get
 from ..errors import OptionError
 from ..models import AxisPlant, Plant
-from .analysis import LoopAnalysis, analyse
+from .analysis import LoopAnalysis, TuneCurves, analyse, tune_curves
 from .manual import manual_lf
 from .plant import plant_variants
 from .synthesis import T_FILTER_BOUNDS
@@ -67,6 +67,8 @@ class TuneResult:
         Wall time [s].
     export : DiscreteController or None
         Discretized blocks (``--export-rate``).
+    curves : TuneCurves or None
+        The curves the report draws (nominal plant, the weights at ``wco_F_hz``): the JSON's ``curves``.
     """
 
     arch: str
@@ -86,6 +88,7 @@ class TuneResult:
     notes: tuple[str, ...] = ()
     seconds: float = 0.0
     export: Any = None
+    curves: TuneCurves | None = None
 
     @property
     def bandwidth_hz(self) -> float:
@@ -131,6 +134,8 @@ class TuneResult:
             d["robust"] = [dict(r) for r in self.robust]
         if self.export is not None:
             d["export"] = self.export.to_dict()
+        if self.curves is not None:
+            d["curves"] = self.curves.to_dict()
         return d
 
 
@@ -261,12 +266,13 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
         export = discretize(arch, gains, export_rate_hz, bandwidth_hz=an.bandwidth_hz)
         notes.extend(export.warnings)
+    curves = tune_curves(ax, arch, gains, ws_eval, bandwidth_hz=an.bandwidth_hz)
     return TuneResult(arch=arch, axis=axis, method=method, gains=gains, signs=spec.signs(gains),
                       gamma=gamma, wco_F_hz=None if wl_wco is None else wl_wco / _TWO_PI,
                       wco_x_hz=None if wl_wco is None else (ws_eval.x.wco_hz),
                       analysis=an, weights=ws_eval, physical_signs=physical_signs, abscissa_max=abscissa,
                       robust=tuple(robust_rows), history=history, notes=tuple(notes),
-                      seconds=time.perf_counter() - t0, export=export)
+                      seconds=time.perf_counter() - t0, export=export, curves=curves)
 
 
 def tune_axes(plant: Plant, axes: Sequence[str] | None = None, **options: Any) -> dict[str, TuneResult]:

@@ -163,6 +163,20 @@ class WeightSet:
         x = self.x.with_wco(wco_F) if self.tie_x else self.x
         return replace(self, F=self.F.with_wco(wco_F), x=x)
 
+    def bounds(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """The bound of each channel from ``F_des`` that ``gamma = 1`` allows, at ``w`` [rad/s].
+
+        ``|p_i| <= 1`` reads, per newton of ``F_des`` (``r = F_des / F_ref``):
+
+        - ``"e_F"``: ``|e_F / F_des| <= F_norm / (F_ref |W_F(j w)|)`` [-]
+        - ``"x_err"``: ``|(xp_des - xp) / F_des| <= x_max / (F_ref |W_x(j w)|)`` [m/N]
+        - ``"u_a"``: ``|u_a / F_des| <= 1 / (F_ref W_v)`` [(m/s)/N]
+        """
+        s = 1j * np.asarray(w, dtype=float)
+        return {"e_F": self.F_norm / (self.F_ref * np.abs(self.F(s))),
+                "x_err": self.x_max / (self.F_ref * np.abs(self.x(s))),
+                "u_a": np.full(s.shape, 1.0 / (self.F_ref * self.v))}
+
     def to_dict(self) -> dict[str, Any]:
         """Contract JSON: ``{"F": {...}, "x": {...}, "v": {"K"}, "F_ref", "F_norm", "x_max"}`` (+ scaling, tie_x)."""
         return {"F": self.F.to_dict(), "x": self.x.to_dict(), "v": {"K": self.v},
