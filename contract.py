@@ -295,10 +295,61 @@ def read_tune(path: str | os.PathLike) -> TuneFile:
         if "weights" not in r:
             raise DataError(f"{src}: a tune result needs 'gains' and 'weights' ({where} has: "
                             f"{', '.join(map(str, r))}); {fix}")
+        if r.get("curves") is not None:
+            _check_curves(r["curves"], f"{src}: {'axes.' + ax + '.' if axes_form else ''}curves",
+                          "rerun mmtool tune to rewrite the file (or delete the key 'curves')")
         results[ax] = dict(r, axis=r.get("axis", ax)) if axes_form else r
     first = next(iter(results.values()))
     method = str(d.get("method", first.get("method", "hinf")))
     return TuneFile(path=src, arch=arch, method=method, axes_form=axes_form, results=results)
+
+
+#: Channels a tune JSON's ``curves`` may have (``e_F`` always; ``x_err``, ``u_a`` with a micro).
+CURVE_CHANNELS = ("e_F", "x_err", "u_a")
+
+
+def _numbers(v: Any, where: str, n: int | None, fix: str) -> int:
+    """Check a list of numbers (``null`` allowed: a non-finite value) of length ``n``; its length."""
+    if not isinstance(v, list) or not all(x is None or (isinstance(x, (int, float)) and not isinstance(x, bool))
+                                          for x in v):
+        raise DataError(f"{where}: must be a list of numbers; {fix}")
+    if n is not None and len(v) != n:
+        raise DataError(f"{where}: has {len(v)} values, expected {n} (one per point of its grid); {fix}")
+    return len(v)
+
+
+def _check_curves(c: Any, where: str, fix: str) -> None:
+    """Validate the ``curves`` of a tune result (written by ``TuneCurves.to_dict``): keys and
+    lengths.  A file without ``curves`` (an older mmtool's) is accepted; the report says so."""
+    def obj(v: Any, w: str, keys: Sequence[str]) -> Mapping[str, Any]:
+        if not isinstance(v, Mapping):
+            raise DataError(f"{w}: must be an object with {', '.join(keys)}; {fix}")
+        miss = [k for k in keys if k not in v]
+        if miss:
+            raise DataError(f"{w}: missing key(s) {', '.join(miss)}; {fix}")
+        return v
+
+    c = obj(c, where, ("f_hz", "F", "channels", "step"))
+    n = _numbers(c["f_hz"], f"{where}.f_hz", None, fix)
+    if n < 2:
+        raise DataError(f"{where}.f_hz: needs at least 2 frequencies, got {n}; {fix}")
+    F = obj(c["F"], f"{where}.F", ("mag", "phase_deg", "bandwidth_hz", "bandwidth_mag"))
+    for k in ("mag", "phase_deg"):
+        _numbers(F[k], f"{where}.F.{k}", n, fix)
+    for k in ("bandwidth_hz", "bandwidth_mag"):
+        _numbers([F[k]], f"{where}.F.{k}", 1, fix)
+    ch = obj(c["channels"], f"{where}.channels", ("e_F",))
+    for k, v in ch.items():
+        if k not in CURVE_CHANNELS:
+            raise DataError(f"{where}.channels: unknown channel {k!r}; use {', '.join(CURVE_CHANNELS)}; {fix}")
+        v = obj(v, f"{where}.channels.{k}", ("response", "bound"))
+        for part in ("response", "bound"):
+            _numbers(v[part], f"{where}.channels.{k}.{part}", n, fix)
+    st = obj(c["step"], f"{where}.step", ("F_step", "t_s", "F", "xp"))
+    _numbers([st["F_step"]], f"{where}.step.F_step", 1, fix)
+    nt = _numbers(st["t_s"], f"{where}.step.t_s", None, fix)
+    for k in ("F", "xp"):
+        _numbers(st[k], f"{where}.step.{k}", nt, fix)
 
 
 # --------------------------------------------------------------------------- gains

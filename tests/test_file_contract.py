@@ -26,7 +26,7 @@ from mmtool.contract import (load_plant, read_experiments, read_gains, read_iden
 from mmtool.emulator.experiments.common import DEFAULT_CONFIG  # noqa: E402
 from mmtool.errors import DataError, OptionError  # noqa: E402
 from mmtool.models import Plant, default_plant  # noqa: E402
-from mmtool.tuning.analysis import analyse  # noqa: E402
+from mmtool.tuning.analysis import analyse, tune_curves  # noqa: E402
 from mmtool.tuning.weights import paper_weights  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "default"
@@ -54,7 +54,8 @@ def _tune_doc(plant: Plant, arch: str, gains: dict, wco_hz: float = 30.0) -> dic
     an = analyse(plant.axis("x"), arch, gains, ws)
     return {"arch": arch, "axis": "x", "method": "hinf", "gains": dict(gains), "gamma": an.gamma,
             "wco_F_hz": wco_hz, "bandwidth_hz": an.bandwidth_hz, "stable": an.stable, "weights": ws.to_dict(),
-            "peak_db": an.peak_db, "binding": list(an.binding), "channel_norms": an.channel_norms}
+            "peak_db": an.peak_db, "binding": list(an.binding), "channel_norms": an.channel_norms,
+            "curves": tune_curves(plant.axis("x"), arch, gains, ws, bandwidth_hz=an.bandwidth_hz)}
 
 
 @pytest.fixture(scope="module")
@@ -136,6 +137,35 @@ def test_tune_files_one_axis_all_axes_and_infinite_damper(made):
     assert lf.results["x"]["axis"] == "x" and "weights" in lf.results["x"]
     assert read_gains(made["tune_lf_all"]).gains["x"] == lf.results["x"]["gains"]
     assert read_gains(made["gains_rb"]).for_axes(["x", "z"]) == {"x": RB, "z": RB}
+
+
+def test_tune_curves_are_read_back(made, tmp_path):
+    rb, lf, uni = (read_tune(made[k]) for k in ("tune_rb", "tune_lf_all", "tune_unified"))
+    assert set(rb.results["x"]["curves"]["channels"]) == {"e_F"}
+    assert set(lf.results["x"]["curves"]["channels"]) == {"e_F", "x_err", "u_a"}
+    c = uni.results["x"]["curves"]  # the library writer's (an infinite damper's design)
+    assert len(c["f_hz"]) == len(c["channels"]["x_err"]["bound"]) and c["step"]["F_step"] == 20.0
+    raw = json.loads(made["tune_rb"].read_text())
+    old = {k: v for k, v in raw.items() if k != "curves"}  # an older mmtool's file: still accepted
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert "curves" not in read_tune(tmp_path / "old.json").results["x"]
+
+
+@pytest.mark.parametrize("change,match", [
+    (lambda c: c.pop("step"), r"curves: missing key\(s\) step"),
+    (lambda c: c["F"]["mag"].pop(), r"curves\.F\.mag: has 399 values, expected 400"),
+    (lambda c: c["channels"].update(p_F=c["channels"]["e_F"]), "unknown channel 'p_F'"),
+    (lambda c: c["step"]["xp"].__setitem__(0, "x"), r"curves\.step\.xp: must be a list of numbers"),
+    (lambda c: c.__setitem__("f_hz", [1.0]), "needs at least 2 frequencies"),
+], ids=["no-step", "short-mag", "unknown-channel", "not-a-number", "one-frequency"])
+def test_read_tune_refuses_malformed_curves(made, tmp_path, change, match):
+    d = json.loads(made["tune_rb"].read_text())
+    change(d["curves"])
+    p = tmp_path / "t.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(DataError, match=match) as e:
+        read_tune(p)
+    assert str(e.value).startswith(str(p)) and "\n" not in str(e.value) and "rerun mmtool tune" in str(e.value)
 
 
 def test_writer_refuses_what_the_readers_refuse(tmp_path):
