@@ -10,6 +10,8 @@ Inputs are the library's result objects or their ``to_dict()`` JSON (what the co
 write): :func:`as_dict` accepts both.  Figures that need recorded signals (measured vs
 simulated time series, H1 FRF) take :class:`IdentTrace` objects, built from a dataset's
 recording and its identified model by :func:`mmtool.reports.pdf.identification_traces`.
+The tuning figures draw the ``curves`` a tune result stores
+(:func:`mmtool.tuning.analysis.tune_curves`) and import nothing from :mod:`mmtool.tuning`.
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib import rc_context
 
-from ..lti.freqresp import ss_freqresp, tf_freqresp
+from ..architectures.paper import PAPER_NAMES
+from ..architectures.registry import get as get_arch, names as arch_names
+from ..lti.freqresp import tf_freqresp
 
 __all__ = [
-    "PAGE", "STYLE", "ARCH_COLORS", "ARCH_LABELS", "as_dict", "IdentTrace",
+    "PAGE", "STYLE", "ARCH_COLORS", "NO_CURVES", "as_dict", "IdentTrace",
     "identification_time_series", "identification_bode", "cutoff_boxplots", "stiffness_map",
     "parameter_table", "tuning_weights", "tuning_table", "force_bode", "step_responses",
     "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure",
@@ -54,9 +58,9 @@ STYLE = {
     "svg.fonttype": "none",
 }
 
-ARCHS = ("unified", "lf", "rb")
+#: Line colours of the paper's architectures (any other: grey).  Names and titles of the
+#: architectures come from :mod:`mmtool.architectures`.
 ARCH_COLORS = {"unified": "#1f77b4", "lf": "#d62728", "rb": "#2ca02c"}
-ARCH_LABELS = {"unified": "unified", "lf": "leader-follower (lf)", "rb": "robot-based (rb)"}
 ROLE_LABELS = {"macro": "macro G_M", "micro_active": "micro active G_mua", "flexure": "passive side G_mup",
                "env": "environment"}
 _TWO_PI = 2.0 * math.pi
@@ -189,8 +193,6 @@ def _draw_table(ax, header, rows, col_widths, fontsize=8.5, loc="upper center"):
 def tuning_table(tunes: Any, *, title: str | None = None) -> Figure:
     """Tuning summary (gamma, crossovers, bandwidth, resonance peak, binding channel, scaling)
     and every gain with its SI unit and sign, per architecture; the tuner's notes below."""
-    from ..architectures.registry import get as get_arch, names
-
     ts = _tunes(tunes)
     with rc_context(STYLE):
         fig = _figure(title or "Tuning: results and gains (SI units)")
@@ -214,7 +216,7 @@ def tuning_table(tunes: Any, *, title: str | None = None) -> Figure:
                          "peak [dB]", "binding", "scaling (F_ref / F_norm)", "stable"], rows,
                     [0.14, 0.05, 0.08, 0.09, 0.09, 0.1, 0.08, 0.1, 0.17, 0.06])
         units: dict[str, str] = {}
-        for name in names():
+        for name in arch_names():
             units.update(get_arch(name).units)
         keys = list(dict.fromkeys(k for t in ts for k in t.get("gains", {})))
         grows = []
@@ -530,33 +532,18 @@ def parameter_table(identify: Any, *, title: str | None = None) -> Figure:
 
 
 # --------------------------------------------------------------------------- tuning
+#
+# The tuning figures draw the curves a tune result stores (its ``curves``, computed by
+# :func:`mmtool.tuning.analysis.tune_curves`); they re-derive nothing.
 
-def _axis_plant(plant: Any, axis: str):
-    from ..models import AxisPlant, Plant
-
-    if isinstance(plant, AxisPlant):
-        return plant
-    if isinstance(plant, Plant):
-        return plant.axis(axis)
-    return Plant.from_dict(plant, source="plant").axis(axis)
-
-
-def _gains(t: Mapping[str, Any]) -> Mapping[str, Any]:
-    """Contract gains of a tune result (as :func:`mmtool.contract.read_tune` reads them: an
-    infinite damper is ``inf``); the closed loop validates them."""
-    return t.get("gains", {})
-
-
-def _weight(w: Mapping[str, Any], f_hz: np.ndarray) -> np.ndarray:
-    """``W(s) = (K_hf s + w_co) / (s + w_co / K_lf)`` of a weight's JSON at ``f_hz`` [Hz]."""
-    wco = _TWO_PI * float(w["wco_hz"])
-    return tf_freqresp([float(w["K_hf"]), wco], [1.0, wco / float(w["K_lf"])], _TWO_PI * np.asarray(f_hz, float))
+#: The note of a tune result without stored curves (a file of an older mmtool).
+NO_CURVES = "tune file has no curves: rerun mmtool tune"
 
 
 def _tunes(tunes: Any) -> list[Mapping[str, Any]]:
     out = [as_dict(t) for t in (tunes.values() if isinstance(tunes, Mapping) else tunes)]
-    order = {a: i for i, a in enumerate(ARCHS)}
-    return sorted(out, key=lambda t: (order.get(t.get("arch"), 9), t.get("method", "")))
+    order = {a: i for i, a in enumerate(arch_names())}
+    return sorted(out, key=lambda t: (order.get(t.get("arch"), len(order)), t.get("method", "")))
 
 
 def _tune_label(t: Mapping[str, Any]) -> str:
@@ -564,22 +551,37 @@ def _tune_label(t: Mapping[str, Any]) -> str:
     return f"{t.get('arch')} ({'H∞' if m == 'hinf' else m})"
 
 
-def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = (0.01, 1000.0),
+def _arr(v: Any) -> np.ndarray:
+    """A stored curve as floats (``null`` -> nan)."""
+    return np.asarray([math.nan if x is None else x for x in v], dtype=float)
+
+
+def _split_curves(ts: Sequence[Mapping[str, Any]]) -> tuple[list[Mapping[str, Any]], list[str]]:
+    """The tune results with stored curves, and the labels of those without."""
+    have = [t for t in ts if isinstance(t.get("curves"), Mapping)]
+    return have, [_tune_label(t) for t in ts if not isinstance(t.get("curves"), Mapping)]
+
+
+def _no_curves_note(ax, missing: Sequence[str]) -> None:
+    if missing:
+        ax.text(0.99, 0.02, f"{', '.join(missing)}: {NO_CURVES}", transform=ax.transAxes, ha="right",
+                va="bottom", fontsize=8, color="#d62728")
+
+
+def tuning_weights(tunes: Any, *, f_range_hz: tuple[float, float] = (0.01, 1000.0),
                    title: str | None = None) -> Figure:
     """Per architecture (columns) and channel (rows): the achieved closed-loop response against
-    the bound ``1/|W|`` of its weight (for ``gamma = 1``).
+    the bound ``1/|W|`` of its weight (for ``gamma = 1``), as the tune result stores them.
 
     Channels, from ``F_des``: force error ``|e_F/F_des|`` against ``F_norm / (F_ref |W_F|)``;
     position error ``|(xp_des - xp)/F_des|`` [m/N] against ``x_max / (F_ref |W_x|)``; micro
-    command ``|u_a/F_des|`` [(m/s)/N] against ``1 / (F_ref W_v)``.  rb has the force channel only.
+    command ``|u_a/F_des|`` [(m/s)/N] against ``1 / (F_ref W_v)``.  An architecture without
+    a micro (rb) has the force channel only.
     """
-    from ..architectures.registry import get as get_arch
-    from ..tuning.loops import closed_loop_matrices
-
     ts = _tunes(tunes)
-    f = _logspace_hz(*f_range_hz, 500)
-    rows = [("e_F", "force error |e_F / F_des| [-]"), ("xp", "position error |x_err / F_des| [m/N]"),
-            ("u_a", "micro command |u_a / F_des| [m/(N s)]")]
+    rows = [("e_F", "p_F", "e_F", "force error |e_F / F_des| [-]"),
+            ("x_err", "p_x", "xp", "position error |x_err / F_des| [m/N]"),
+            ("u_a", "p_v", "u_a", "micro command |u_a / F_des| [m/(N s)]")]
     with rc_context(STYLE):
         fig = _figure(title or "Tuning: achieved closed-loop responses (solid) against the weights' bounds "
                       "1/|W| (dashed)")
@@ -589,124 +591,109 @@ def tuning_weights(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = 
         axs = fig.subplots(3, len(ts), squeeze=False, sharex=True)
         for j, t in enumerate(ts):
             arch = t["arch"]
-            ax_plant = _axis_plant(plant, t.get("axis", "x"))
-            w = t["weights"]
-            outs = ["e_F", "xp", "u_a"] if get_arch(arch).uses_micro else ["e_F"]
-            A, B, C, D = closed_loop_matrices(ax_plant, arch, _gains(t), outputs=outs)
-            H = ss_freqresp(A, B[:, [0]], C, D[:, [0]], _TWO_PI * f)[:, :, 0]
-            F_ref, F_norm, x_max = float(w["F_ref"]), float(w["F_norm"]), float(w["x_max"])
-            bounds = {"e_F": F_norm / (F_ref * np.abs(_weight(w["F"], f))),
-                      "xp": x_max / (F_ref * np.abs(_weight(w["x"], f))),
-                      "u_a": np.full(f.shape, 1.0 / (F_ref * float(w["v"]["K"])))}
+            c = t.get("curves")
+            micro = get_arch(arch).uses_micro
+            wco = _num(t.get("wco_F_hz"))
+            wtxt = f"{wco:.3g} Hz" if math.isfinite(wco) else "-"
+            axs[0, j].annotate(f"{_tune_label(t)}: γ = {_num(t.get('gamma')):.3g}, w_co,F = {wtxt}", (0.0, 1.13),
+                               xycoords="axes fraction", fontsize=9, fontweight="bold")
+            axs[-1, j].set_xlabel("frequency [Hz]")
+            if not isinstance(c, Mapping):
+                for i in range(len(rows)):
+                    _empty_note(axs[i, j], NO_CURVES if i == 0 else "")
+                continue
+            f = _arr(c["f_hz"])
+            sel = (f >= f_range_hz[0]) & (f <= f_range_hz[1])
             cn = t.get("channel_norms", {})
-            for i, (name, ylabel) in enumerate(rows):
+            for i, (name, pname, signal, ylabel) in enumerate(rows):
                 ax = axs[i, j]
-                if name not in outs:
-                    _empty_note(ax, f"{arch}: no {name} channel\n(micro active side held)")
+                ch = c["channels"].get(name)
+                if ch is None:
+                    _empty_note(ax, f"{arch}: no {signal} channel\n(micro active side held)")
                     continue
-                k = outs.index(name)
                 col = _arch_color(arch)
-                ax.loglog(f, np.abs(H[:, k]), color=col, label="achieved")
-                ax.loglog(f, bounds[name], "--", color="k", lw=1.0, label="1/|W| (γ = 1)")
-                pname = {"e_F": "p_F", "xp": "p_x", "u_a": "p_v"}[name]
+                ax.loglog(f[sel], _arr(ch["response"])[sel], color=col, label="achieved")
+                ax.loglog(f[sel], _arr(ch["bound"])[sel], "--", color="k", lw=1.0, label="1/|W| (γ = 1)")
                 if pname in cn and cn[pname] is not None:
                     bind = " (binding)" if pname in t.get("binding", []) else ""
                     ax.set_title(f"{pname}: ||·||∞ = {cn[pname]:.3g}{bind}", loc="left", fontsize=8.5)
-                if j == 0 or not get_arch(arch).uses_micro:
+                if j == 0 or not micro:
                     ax.set_ylabel(ylabel)
                 ax.legend(loc="best")
-            wco = _num(t.get("wco_F_hz"))
-            wtxt = f"{wco:.3g} Hz" if math.isfinite(wco) else "-"
-            axs[0, j].annotate(f"{_tune_label(t)}: γ = {_num(t.get('gamma')):.3g}, w_co,F = {wtxt}", (0.0, 1.13), xycoords="axes fraction",
-                               fontsize=9, fontweight="bold")
-            axs[-1, j].set_xlabel("frequency [Hz]")
     return fig
 
 
-def _closed_F(plant: Any, t: Mapping[str, Any]):
-    from ..tuning.loops import closed_loop_matrices
-
-    ax_plant = _axis_plant(plant, t.get("axis", "x"))
-    return closed_loop_matrices(ax_plant, t["arch"], _gains(t), outputs=["F", "xp"])
-
-
-def force_bode(plant: Any, tunes: Any, *, f_range_hz: tuple[float, float] = (0.1, 500.0),
+def force_bode(tunes: Any, *, f_range_hz: tuple[float, float] = (0.1, 500.0),
                title: str | None = None) -> Figure:
-    """Bode of ``F_des -> F`` for every tuned architecture, with its -3 dB bandwidth marked."""
+    """Bode of ``F_des -> F`` for every tuned architecture, with its -3 dB bandwidth marked
+    (the stored curves, drawn over ``f_range_hz``)."""
     ts = _tunes(tunes)
-    f = _logspace_hz(*f_range_hz, 800)
     with rc_context(STYLE):
         fig = _figure(title or "Tuning: force closed loop F_des → F")
         am, ap = fig.subplots(2, 1, sharex=True, height_ratios=[1.4, 1.0])
-        if not ts:
-            _empty_note(am, "no tune results given")
-            _empty_note(ap, "no tune results given")
+        have, missing = _split_curves(ts)
+        if not have:
+            why = NO_CURVES if ts else "no tune results given"
+            _empty_note(am, why)
+            _empty_note(ap, why)
             return fig
-        for t in ts:
-            A, B, C, D = _closed_F(plant, t)
-            H = ss_freqresp(A, B[:, [0]], C[[0]], D[[0]][:, [0]], _TWO_PI * f)[:, 0, 0]
+        for t in have:
+            c = t["curves"]
+            f = _arr(c["f_hz"])
+            sel = (f >= f_range_hz[0]) & (f <= f_range_hz[1])
             col = _arch_color(t["arch"])
             ls = "-" if t.get("method", "hinf") == "hinf" else "-."
             bw = _num(t.get("bandwidth_hz"))
             pk = _num(t.get("peak_db"))
-            am.semilogx(f, _db(H), ls, color=col,
+            am.semilogx(f[sel], _db(_arr(c["F"]["mag"])[sel]), ls, color=col,
                         label=f"{_tune_label(t)}: bandwidth {bw:.3g} Hz, peak {pk:.2f} dB")
-            ap.semilogx(f, _phase_deg(H), ls, color=col)
-            if math.isfinite(bw):
-                am.plot([bw], [_db(ss_freqresp(A, B[:, [0]], C[[0]], D[[0]][:, [0]], [_TWO_PI * bw]))[0, 0, 0]],
-                        "o", color=col, ms=5)
+            ap.semilogx(f[sel], _arr(c["F"]["phase_deg"])[sel], ls, color=col)
+            bw_mag = _num(c["F"].get("bandwidth_mag"))
+            if math.isfinite(bw) and math.isfinite(bw_mag):
+                am.plot([bw], [_db(np.array([bw_mag]))[0]], "o", color=col, ms=5)
         am.axhline(-3.0, color="k", lw=0.8, ls=":", label="-3 dB")
         am.set_ylabel("|F / F_des| [dB]")
         am.set_ylim(bottom=max(am.get_ylim()[0], -60.0))
         am.legend(loc="lower left")
+        _no_curves_note(am, missing)
         ap.set_ylabel("phase [deg]")
         ap.set_xlabel("frequency [Hz]")
         ap.set_xlim(*f_range_hz)
     return fig
 
 
-def _step(A, B, C, D, t: np.ndarray) -> np.ndarray:
-    """Exact step response (zero initial state) sampled at uniform ``t``: shape (nt, ny)."""
-    import scipy.linalg
+def step_responses(tunes: Any, *, t_end: float | None = None, title: str | None = None) -> Figure:
+    """The stored step of ``F_des`` (20 N): force ``F`` [N] and passive-side position ``xp`` [mm].
 
-    n = A.shape[0]
-    dt = float(t[1] - t[0])
-    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((B.shape[1], n + B.shape[1]))]]) * dt)
-    Ad, Bd = M[:n, :n], M[:n, n:]
-    x = np.zeros(n)
-    out = np.empty((t.size, C.shape[0]))
-    u = np.ones(B.shape[1])
-    for k in range(t.size):
-        out[k] = C @ x + D @ u
-        x = Ad @ x + Bd @ u
-    return out
-
-
-def step_responses(plant: Any, tunes: Any, *, F_step: float = 20.0, t_end: float | None = None,
-                   title: str | None = None) -> Figure:
-    """Step of ``F_des`` by ``F_step`` [N]: force ``F`` [N] and passive-side position ``xp`` [mm]."""
+    Drawn up to ``t_end`` [s] (default ``1.5 / bandwidth`` of the slowest design, within
+    0.3-5 s, the span of the stored step).
+    """
     ts = _tunes(tunes)
+    have, missing = _split_curves(ts)
+    F_step = _num(have[0]["curves"]["step"]["F_step"]) if have else 20.0
     with rc_context(STYLE):
         fig = _figure(title or f"Tuning: response to a {F_step:g} N step of F_des (linear model, in contact)")
         a1, a2 = fig.subplots(2, 1, sharex=True)
-        if not ts:
-            _empty_note(a1, "no tune results given")
-            _empty_note(a2, "no tune results given")
+        if not have:
+            why = NO_CURVES if ts else "no tune results given"
+            _empty_note(a1, why)
+            _empty_note(a2, why)
             return fig
         if t_end is None:
-            bws = [b for b in (_num(t.get("bandwidth_hz")) for t in ts) if math.isfinite(b) and b > 0]
+            bws = [b for b in (_num(t.get("bandwidth_hz")) for t in have) if math.isfinite(b) and b > 0]
             t_end = min(5.0, max(0.3, 1.5 / min(bws))) if bws else 2.0
-        tt = np.linspace(0.0, t_end, 1500)
-        for t in ts:
-            A, B, C, D = _closed_F(plant, t)
-            y = _step(A, B[:, [0]] * F_step, C, D[:, [0]] * F_step, tt)
+        for t in have:
+            st = t["curves"]["step"]
+            tt = _arr(st["t_s"])
+            sel = tt <= t_end * (1 + 1e-9)
             col = _arch_color(t["arch"])
             ls = "-" if t.get("method", "hinf") == "hinf" else "-."
-            a1.plot(tt, y[:, 0], ls, color=col, label=_tune_label(t))
-            a2.plot(tt, y[:, 1] * 1e3, ls, color=col, label=_tune_label(t))
+            a1.plot(tt[sel], _arr(st["F"])[sel], ls, color=col, label=_tune_label(t))
+            a2.plot(tt[sel], _arr(st["xp"])[sel] * 1e3, ls, color=col, label=_tune_label(t))
         a1.axhline(F_step, color="k", lw=0.8, ls=":")
         a1.set_ylabel("force F [N]")
         a1.legend(loc="lower right")
+        _no_curves_note(a1, missing)
         a2.set_ylabel("passive side xp [mm]")
         a2.set_xlabel("time [s]")
         a2.legend(loc="best")
@@ -714,6 +701,17 @@ def step_responses(plant: Any, tunes: Any, *, F_step: float = 20.0, t_end: float
 
 
 # --------------------------------------------------------------------------- experiments
+
+def _ordered(per_arch: Mapping[str, Any]) -> list[str]:
+    """The architectures of ``per_arch`` in the registry's order (the paper's first), unknown ones last."""
+    known = [a for a in arch_names() if a in per_arch]
+    return known + [a for a in per_arch if a not in known]
+
+
+def _held_micro(arch: str) -> bool:
+    """Whether ``arch`` holds the micro's active side (it has no xp or u_a channel)."""
+    return arch in arch_names() and not get_arch(arch).uses_micro
+
 
 def _experiment_results(experiments: Any) -> Mapping[str, Mapping[str, Any]]:
     d = as_dict(experiments) or {}
@@ -733,7 +731,7 @@ def bandwidth_experiment_figure(experiments: Any, *, title: str | None = None) -
             _empty_note(ap, "no bandwidth experiment")
             return fig
         f_hi = 50.0
-        for arch in [a for a in ARCHS if a in res] + [a for a in res if a not in ARCHS]:
+        for arch in _ordered(res):
             r = res[arch]
             col = _arch_color(arch)
             fr = r.get("frf") or {}
@@ -797,7 +795,7 @@ def experiment_runs_figure(experiments: Any, *, title: str | None = None) -> Fig
         rng = np.random.default_rng(0)
         for i, k in enumerate(keys):
             per = res[k]
-            archs = [a for a in ARCHS if a in per] + [a for a in per if a not in ARCHS]
+            archs = _ordered(per)
             for j in range(ncol):
                 ax = axs[i, j]
                 if j >= len(_RUN_METRICS[k]):
@@ -815,7 +813,7 @@ def experiment_runs_figure(experiments: Any, *, title: str | None = None) -> Fig
                                 color=_arch_color(a))
                         drawn = True
                     if len(vals) < n_all:
-                        why = ("micro\nheld" if a == "rb" and key.startswith(("t_xp", "xp_"))
+                        why = ("micro\nheld" if _held_micro(a) and key.startswith(("t_xp", "xp_"))
                                else f"none in\n{n_all - len(vals)} of {n_all}\nruns")
                         ax.text(x, 0.5, why, transform=ax.get_xaxis_transform(), ha="center", va="center",
                                 fontsize=8, color=_arch_color(a))
@@ -897,7 +895,7 @@ def comparison_table_figure(table: Any, *, title: str | None = None) -> Figure:
         unit = r.get("unit", "")
         v, s, im, pp, pim = (r.get(k, {}) for k in ("values", "std", "improvement", "paper", "paper_improvement"))
         cells = [r.get("experiment", ""), f"{r.get('label', r.get('metric'))} [{'µm' if unit == 'm' else unit}]"]
-        for a in ARCHS:
+        for a in PAPER_NAMES:
             val = _fmt_val(v.get(a), unit).replace(" µm", "")
             sd = _num(s.get(a))
             if val != "-" and math.isfinite(sd) and sd > 1e-9 * abs(_num(v.get(a), 0.0)):
@@ -905,7 +903,7 @@ def comparison_table_figure(table: Any, *, title: str | None = None) -> Figure:
             cells.append(val)
         cells += ["-" if im.get(o) is None else f"{im[o]:+.0f} %" for o in ("lf", "rb")]
         # "vs lf" / "vs rb": unified's relative improvement over that architecture
-        cells.append(" / ".join(_fmt_val(pp.get(a), unit).replace(" µm", "") for a in ARCHS))
+        cells.append(" / ".join(_fmt_val(pp.get(a), unit).replace(" µm", "") for a in PAPER_NAMES))
         cells.append(" / ".join("-" if pim.get(o) is None else f"{pim[o]:+.0f} %" for o in ("lf", "rb")))
         rows.append(cells)
     notes = ["vs lf / vs rb: relative improvement of unified over lf / rb: " + d.get("improvement", ""),

@@ -28,6 +28,10 @@ The report draws what it is given and simulates nothing: the time-series page sh
 first run of each collision and trajectory experiment as the experiments JSON stores it (the
 ``trace`` of each result); a file without traces (an older mmtool's) is named on the title
 page instead.  The peg-in-hole is shown by its metrics only.
+
+The tuning pages draw the ``curves`` each tune JSON stores (``F_des -> F`` Bode, channel
+responses with their weights' bounds, the 20 N step; :func:`mmtool.tuning.analysis.tune_curves`);
+a tune file without them (an older mmtool's) gets a note on those pages instead.
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ import numpy as np
 
 from ..errors import DataError
 from ..progress import Progress, report
-from .figures import (ARCHS, ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
+from ..architectures.paper import PAPER_NAMES
+from ..architectures.registry import names as arch_names
+from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
                       experiment_traces_figure, force_bode, identification_bode,
                       identification_time_series, parameter_table, step_responses, stiffness_map,
@@ -196,7 +202,7 @@ def experiment_traces(experiments: Any) -> tuple[dict[str, list[ExperimentTrace]
     out: dict[str, list[ExperimentTrace]] = {}
     lacking: list[str] = []
     for key in ("collision_inside", "collision_outside", "trajectory"):
-        for arch in [a for a in ARCHS if a in res.get(key, {})]:
+        for arch in [a for a in arch_names() if a in res.get(key, {})]:
             tr = res[key][arch].get("trace") or {}
             sig = {k: np.asarray(tr.get(k) or [], dtype=float) for k in ("t", "F", "F_des", "xp")}
             n = sig["t"].size
@@ -299,12 +305,16 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
             plant = as_dict(identify)["plant"]
             sources.setdefault("plant", "the identification results' plant")
         else:
-            missing.append("plant JSON (--plant): tuning figures need it")
+            missing.append("plant JSON (--plant): no plant on the title page")
     if not tunes:
         missing.append("tune results (mmtool tune --json): no tuning section")
     else:
         have = {t.get("arch") for t in tunes}
-        for a in ARCHS:
+        for t in tunes:
+            if not isinstance(t.get("curves"), Mapping):
+                missing.append(f"curves of the {t.get('arch')} tune result (axis {t.get('axis', 'x')}): "
+                               f"the tuning pages do not draw it; rerun mmtool tune")
+        for a in PAPER_NAMES:
             if a not in have:
                 missing.append(f"tune result of architecture {a!r}")
     if experiments is None:
@@ -327,16 +337,16 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         add("identification: cut-off boxplots", cutoff_boxplots, identify)
         add("identification: stiffness map", stiffness_map, identify)
         add("identification: parameter table", parameter_table, identify)
-    if tunes and plant is not None:
+    if tunes:
         by_axis: dict[str, list[dict]] = {}
         for t in tunes:
             by_axis.setdefault(str(t.get("axis", "x")), []).append(t)
         for axis, ts in by_axis.items():
             sfx = f", axis {axis}"
-            add(f"tuning {axis}: weights", tuning_weights, plant, ts,
+            add(f"tuning {axis}: weights", tuning_weights, ts,
                 title=f"Tuning{sfx}: achieved closed-loop responses (solid) against the weights' bounds 1/|W| (dashed)")
-            add(f"tuning {axis}: force Bode", force_bode, plant, ts, title=f"Tuning{sfx}: force closed loop F_des → F")
-            add(f"tuning {axis}: step responses", step_responses, plant, ts,
+            add(f"tuning {axis}: force Bode", force_bode, ts, title=f"Tuning{sfx}: force closed loop F_des → F")
+            add(f"tuning {axis}: step responses", step_responses, ts,
                 title=f"Tuning{sfx}: response to a 20 N step of F_des (linear model, in contact)")
         add("tuning: results and gains table", tuning_table, tunes)
     if experiments is not None:

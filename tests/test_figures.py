@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from mmtool.models import default_plant
 from mmtool.reports import figures as F
 from mmtool.sysid.simulate import lsim_ct
-from mmtool.tuning.analysis import analyse
+from mmtool.tuning.analysis import analyse, tune_curves
 from mmtool.tuning.weights import paper_weights
 
 #: Fixed designs of the default X axis (from mmtool tune / the manual recipe; values rounded).
@@ -97,7 +97,8 @@ def _tune_json(arch: str) -> dict:
     return {"arch": arch, "axis": "x", "method": "manual" if arch == "lf" else "hinf", "gains": GAINS[arch],
             "gamma": an.gamma, "wco_F_hz": WCO_HZ[arch], "bandwidth_hz": an.bandwidth_hz, "peak_db": an.peak_db,
             "stable": an.stable, "weights": ws.to_dict(), "channel_norms": an.channel_norms,
-            "binding": list(an.binding), "signs": {}, "notes": ["a note"]}
+            "binding": list(an.binding), "signs": {}, "notes": ["a note"],
+            "curves": tune_curves(ax, arch, GAINS[arch], ws, bandwidth_hz=an.bandwidth_hz).to_dict()}
 
 
 @pytest.fixture(scope="module")
@@ -160,15 +161,14 @@ def test_identification_summary_figures():
 
 
 def test_tuning_figures(tunes):
-    plant = default_plant()
-    fig = F.tuning_weights(plant, tunes)
+    fig = F.tuning_weights(tunes)
     assert_filled(fig)
     # 3 archs x 3 channels: rb's x and v channels are explained, not drawn
     assert len(data_axes(fig)) == 7
     for fn in (F.force_bode, F.step_responses):
-        assert_filled(fn(plant, tunes))
+        assert_filled(fn(tunes))
     assert_filled(F.tuning_table(tunes))
-    steps = F.step_responses(plant, tunes)
+    steps = F.step_responses(tunes)
     F_final = [ln.get_ydata()[-1] for ln in steps.axes[0].lines if ln.get_label() in
                ("unified (H∞)", "lf (manual)", "rb (H∞)")]
     assert len(F_final) == 3 and all(abs(v - 20.0) < 1.0 for v in F_final)
@@ -178,10 +178,61 @@ def test_weights_bound_holds_where_gamma_below_one(tunes):
     """The achieved force error of a design with gamma < 1 stays under 1/|W_F| everywhere."""
     t = tunes[0]
     assert t["gamma"] < 1.0
-    fig = F.tuning_weights(default_plant(), [t])
+    fig = F.tuning_weights([t])
     ax = fig.axes[0]
     achieved, bound = ax.lines[0].get_ydata(), ax.lines[1].get_ydata()
-    assert np.all(achieved <= bound * (1 + 1e-9))
+    assert np.all(achieved <= bound * (1 + 1e-5))  # both stored to 6 significant digits
+
+
+def _no_tuning(monkeypatch):
+    """Every closed-loop builder, response and weight formula of the tuning layer raises."""
+    import mmtool.lti.freqresp as fr
+    import mmtool.tuning.analysis as an
+    import mmtool.tuning.generalized as gen
+    import mmtool.tuning.loops as loops
+    import mmtool.tuning.synthesis as syn
+    from mmtool.tuning.weights import Weight, WeightSet
+
+    def boom(*a, **kw):
+        raise AssertionError("the report must draw the stored curves, not re-derive them")
+
+    for mod, name in ((loops, "closed_loop_matrices"), (loops, "closed_loop"), (an, "closed_loop_matrices"),
+                      (an, "tune_curves"), (an, "analyse"), (an, "step_response"), (gen, "closed_loop"),
+                      (syn, "synthesis_plant"), (fr, "ss_freqresp"), (fr, "StateSpaceResponse")):
+        monkeypatch.setattr(mod, name, boom)
+    monkeypatch.setattr(Weight, "__call__", boom)
+    monkeypatch.setattr(WeightSet, "bounds", boom)
+
+
+def test_tuning_figures_draw_the_stored_curves_only(tunes, monkeypatch):
+    _no_tuning(monkeypatch)
+    fig = F.tuning_weights(tunes)
+    assert len(data_axes(fig)) == 7
+    c = tunes[0]["curves"]
+    sel = [(f >= 0.01) and (f <= 1000.0) for f in c["f_hz"]]
+    assert fig.axes[0].lines[0].get_ydata().tolist() == [v for v, s in zip(c["channels"]["e_F"]["response"], sel) if s]
+    bode = F.force_bode(tunes)
+    assert_filled(bode)
+    f_drawn = bode.axes[0].lines[0].get_xdata()
+    assert f_drawn.min() >= 0.1 and f_drawn.max() <= 500.0
+    steps = F.step_responses(tunes)
+    assert_filled(steps)
+    t_drawn = steps.axes[0].lines[0].get_xdata()
+    assert t_drawn.tolist() == [t for t in tunes[0]["curves"]["step"]["t_s"] if t <= t_drawn[-1]]
+
+
+@pytest.mark.parametrize("fn", [F.tuning_weights, F.force_bode, F.step_responses], ids=lambda f: f.__name__)
+def test_tune_without_curves_gets_a_note(tunes, fn, monkeypatch):
+    _no_tuning(monkeypatch)
+    old = [{k: v for k, v in t.items() if k != "curves"} for t in tunes]
+    fig = fn(old)
+    assert_filled(fig)
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert any(F.NO_CURVES in s for s in texts)
+    assert not any(ax.lines for ax in fig.axes if ax.get_visible())
+    mixed = fn([tunes[0], old[1]])  # one with, one without: the one is drawn, the other named
+    texts = [t.get_text() for ax in mixed.axes for t in ax.texts]
+    assert any(F.NO_CURVES in s for s in texts) and data_axes(mixed)
 
 
 def test_experiment_figures(experiments):

@@ -15,7 +15,7 @@ from mmtool.contract import save_plant
 from mmtool.io import write_json
 from mmtool.models import default_plant
 from mmtool.reports.pdf import build_report, render_report
-from mmtool.tuning.analysis import analyse
+from mmtool.tuning.analysis import analyse, tune_curves
 from mmtool.tuning.weights import paper_weights
 
 GAINS = {
@@ -31,7 +31,9 @@ def _tune(arch: str, wco_hz: float) -> dict:
     an = analyse(default_plant().axis("x"), arch, GAINS[arch], ws)
     return {"arch": arch, "axis": "x", "method": "hinf", "gains": GAINS[arch], "gamma": an.gamma,
             "wco_F_hz": wco_hz, "bandwidth_hz": an.bandwidth_hz, "peak_db": an.peak_db, "stable": an.stable,
-            "weights": ws.to_dict(), "channel_norms": an.channel_norms, "binding": list(an.binding)}
+            "weights": ws.to_dict(), "channel_norms": an.channel_norms, "binding": list(an.binding),
+            "curves": tune_curves(default_plant().axis("x"), arch, GAINS[arch], ws,
+                                  bandwidth_hz=an.bandwidth_hz).to_dict()}
 
 
 def _identify() -> dict:
@@ -84,11 +86,40 @@ def test_nothing_but_the_title_page():
 def test_failure_leaves_existing_output(tmp_path):
     out = tmp_path / "r.pdf"
     out.write_bytes(b"old")
-    bad = {"arch": "rb", "axis": "x", "gains": {"c_F": 1.0}, "weights": {}}  # weights without keys
+    bad = {"arch": "rb", "axis": "x", "gains": {"c_F": 1.0}, "weights": {},
+           "curves": {"f_hz": [1.0, 2.0]}}  # curves without their keys
     with pytest.raises(KeyError):
         build_report(out, plant=default_plant(), tunes=[bad])
     assert out.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["r.pdf"]  # no temporary file left
+
+
+def test_tuning_pages_draw_the_stored_curves(inputs, monkeypatch):
+    """The tuning pages need neither the plant nor the tuning layer: with every closed-loop
+    builder patched to raise, the report still draws them (from the tune results' curves)."""
+    import mmtool.tuning.analysis as an
+    import mmtool.tuning.generalized as gen
+    import mmtool.tuning.loops as loops
+
+    def boom(*a, **kw):
+        raise AssertionError("the report must not re-derive the tuning curves")
+
+    for mod, name in ((loops, "closed_loop_matrices"), (loops, "closed_loop"), (an, "closed_loop_matrices"),
+                      (an, "tune_curves"), (an, "step_response"), (gen, "closed_loop")):
+        monkeypatch.setattr(mod, name, boom)
+    data, r = render_report(tunes=inputs["tunes"])  # no plant given
+    assert [t for t in r.titles if t.startswith("tuning")] == [
+        "tuning x: weights", "tuning x: force Bode", "tuning x: step responses", "tuning: results and gains table"]
+    assert pdf_pages(data) == r.pages == 5
+    assert not any("curves of the" in m for m in r.missing)
+
+
+def test_tune_without_curves_is_named_on_the_title_page(inputs):
+    old = [{k: v for k, v in t.items() if k != "curves"} for t in inputs["tunes"]]
+    _, r = render_report(tunes=old)
+    assert "tuning x: force Bode" in r.titles
+    note = [m for m in r.missing if "curves of the" in m]
+    assert len(note) == 2 and "rerun mmtool tune" in note[0] and "unified" in note[0]
 
 
 def test_cli_report(inputs, tmp_path):
