@@ -76,19 +76,9 @@ def step_overshoot(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *
             y = D + np.real(((np.exp(np.outer(chunk, lam)) - 1.0) / lam) @ r)
             ymax = max(ymax, float(np.max(y)))
         return ymax / yinf - 1.0
-    ymax = max(D, 0.0)  # fallback: ZOH propagation on the two uniform grids
-    x = np.zeros(n)
-    c = C.ravel()
-    for tt in (t1, t[t1.size - 1:]):
-        if tt.size < 2:
-            continue
-        dt = float(tt[1] - tt[0])
-        M = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, n + 1))]]) * dt)
-        Ad, Bd = M[:n, :n], M[:n, n]
-        for _ in range(tt.size - 1):
-            x = Ad @ x + Bd
-            ymax = max(ymax, float(c @ x) + D)
-    return ymax / yinf - 1.0
+    # fallback: exact ZOH propagation on the same piecewise-uniform grid
+    y = step_response(A, B, C, np.array([[D]]), t)[:, 0]
+    return max(float(np.max(y)), 0.0) / yinf - 1.0
 
 
 @dataclass(frozen=True)
