@@ -109,9 +109,29 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+def dumps_json(obj: Any) -> str:
+    """``obj`` as JSON text: objects and lists of containers indented by 2, a list of scalars
+    (a curve, a trace, a coefficient vector) on one line; keys in insertion order."""
+
+    def dump(v: Any, ind: str) -> str:
+        inner = ind + "  "
+        if isinstance(v, dict):
+            if not v:
+                return "{}"
+            items = (f"{inner}{json.dumps(k)}: {dump(x, inner)}" for k, x in v.items())
+            return "{\n" + ",\n".join(items) + "\n" + ind + "}"
+        if isinstance(v, list):
+            if all(not isinstance(x, (dict, list)) for x in v):
+                return "[" + ", ".join(json.dumps(x) for x in v) + "]"
+            return "[\n" + ",\n".join(inner + dump(x, inner) for x in v) + "\n" + ind + "]"
+        return json.dumps(v)
+
+    return dump(to_jsonable(obj), "") + "\n"
+
+
 def write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Write ``obj`` as indented JSON atomically (deterministic: keys in insertion order)."""
-    return atomic_write_text(path, json.dumps(to_jsonable(obj), indent=2) + "\n")
+    """Write ``obj`` as JSON (:func:`dumps_json`) atomically (deterministic: keys in insertion order)."""
+    return atomic_write_text(path, dumps_json(obj))
 
 
 def read_json(path: str | os.PathLike, what: str = "JSON file") -> Any:
