@@ -164,7 +164,10 @@ def write_identify_results(path: str | os.PathLike, result: Any) -> Path:
 def read_identify_results(path: str | os.PathLike) -> dict[str, Any]:
     """Read ``mmtool identify MANIFEST --report-json`` output (:func:`write_identify_results`).
 
-    Checks ``datasets`` (a list of objects) and the ``plant`` it carries (a plant JSON, or null).
+    Checks ``datasets`` (a list of objects), the ``plant`` it carries (a plant JSON, or null)
+    and, if present, ``report_traces`` (a list of
+    :class:`~mmtool.sysid.report_trace.ReportTrace` JSON objects; a file without the key, an
+    older mmtool's, is accepted and its report says the traces are missing).
 
     Raises
     ------
@@ -181,6 +184,14 @@ def read_identify_results(path: str | os.PathLike) -> dict[str, Any]:
         raise DataError(f"{src}: key 'datasets' must be a list of objects (one per dataset); {fix}")
     if d.get("plant") is not None:
         Plant.from_dict(d["plant"], source=f"{src}: plant")
+    if "report_traces" in d:
+        from .sysid.report_trace import ReportTrace
+
+        tr = d["report_traces"]
+        if not isinstance(tr, list):
+            raise DataError(f"{src}: key 'report_traces' must be a list of objects (one per group); {fix}")
+        for i, t in enumerate(tr):
+            ReportTrace.from_dict(t, source=f"{src}: report_traces[{i}]")
     return dict(d)
 
 

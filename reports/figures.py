@@ -7,9 +7,10 @@ SI units, so that a figure can be saved as one vector page of the report
 (:mod:`mmtool.reports.pdf`) or on its own (``fig.savefig("x.pdf")``).
 
 Inputs are the library's result objects or their ``to_dict()`` JSON (what the commands
-write): :func:`as_dict` accepts both.  Figures that need recorded signals (measured vs
-simulated time series, H1 FRF) take :class:`IdentTrace` objects, built from a dataset's
-recording and its identified model by :func:`mmtool.reports.pdf.identification_traces`.
+write): :func:`as_dict` accepts both.  The figures of recorded signals (measured vs
+simulated time series, H1 FRF) take :class:`IdentTrace` objects: the signals, FRF and models
+the identification stored (:mod:`mmtool.sysid.report_trace`), built from the results JSON by
+:func:`mmtool.reports.pdf.identification_traces`; nothing is re-simulated or re-estimated.
 The tuning figures draw the ``curves`` a tune result stores
 (:func:`mmtool.tuning.analysis.tune_curves`) and import nothing from :mod:`mmtool.tuning`.
 """
@@ -17,7 +18,7 @@ The tuning figures draw the ``curves`` a tune result stores
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -237,62 +238,34 @@ def tuning_table(tunes: Any, *, title: str | None = None) -> Figure:
 
 @dataclass(frozen=True)
 class IdentTrace:
-    """One identified dataset with its recording, for time-series and Bode figures.
+    """One identified group as the identification stored it, for time-series and Bode figures.
 
     Attributes
     ----------
     label : str
         Dataset id or a description (legend / titles).
-    axis, role, variant : str
-        Which model (``role`` as in the manifest: macro, micro_active, flexure).
-    dt : float
-        Sample period [s].
-    u, y : ndarray
-        Measured input and output (units ``input_unit`` / ``output_unit``).
-    y_sim : ndarray
-        Simulated output of the identified model (zero initial state, offset as fitted).
-    num, den : ndarray
-        Identified continuous-time transfer function (descending powers of s).
-    intersample : str
-        ``"zoh"`` / ``"foh"`` (how the model is sampled to compare with the FRF).
-    fit_percent : float
-        Simulation Fit% of this dataset.
+    stored : ReportTrace
+        The decimated time series, H1 FRF and models of the group
+        (:class:`mmtool.sysid.report_trace.ReportTrace`), drawn as they are.
     input_unit, output_unit : str
-        Units of ``u`` and ``y`` (``"m/s"``, ``"m"``).
-    models : tuple of (num, den)
-        Every identified model of the group (e.g. the macro at each workspace position),
-        drawn thinly in the Bode figure; the trace's own model is ``(num, den)``.
+        Units of the input and the output (``"m/s"``, ``"m"``).
     """
 
     label: str
-    axis: str
-    role: str
-    variant: str
-    dt: float
-    u: np.ndarray
-    y: np.ndarray
-    y_sim: np.ndarray
-    num: np.ndarray
-    den: np.ndarray
-    intersample: str = "zoh"
-    fit_percent: float = math.nan
+    stored: Any
     input_unit: str = ""
     output_unit: str = ""
-    models: tuple[tuple[np.ndarray, np.ndarray], ...] = field(default_factory=tuple)
 
     @property
     def title(self) -> str:
-        name = ROLE_LABELS.get(self.role, self.role)
-        return f"{self.axis}: {name}" + (f" ({self.variant})" if self.variant else "")
+        st = self.stored
+        name = ROLE_LABELS.get(st.role, st.role)
+        return f"{st.axis}: {name}" + (f" ({st.variant})" if st.variant else "")
 
 
-def identification_time_series(traces: Sequence[IdentTrace], *, title: str | None = None,
-                               zoom: float = 0.25) -> Figure:
-    """Measured vs simulated output per model: the whole record and a ``zoom`` [s] window.
-
-    The window is centred where the measured output varies fastest (the chirp's end), so
-    that the high-frequency agreement is visible.
-    """
+def identification_time_series(traces: Sequence[IdentTrace], *, title: str | None = None) -> Figure:
+    """Measured vs simulated output per model: the whole record (the stored envelope) and the
+    stored full-rate zoom window (where the simulated output varies fastest: the chirp's end)."""
     with rc_context(STYLE):
         fig = _figure(title or "Identification: measured vs simulated output (simulation, zero initial state)")
         if not traces:
@@ -300,40 +273,33 @@ def identification_time_series(traces: Sequence[IdentTrace], *, title: str | Non
             return fig
         axs = fig.subplots(len(traces), 2, squeeze=False, width_ratios=[2.2, 1.0])
         for row, tr in zip(axs, traces):
-            t = np.arange(tr.y.size) * tr.dt
+            st = tr.stored
             a, b = row
-            a.plot(t, tr.y, color="0.35", lw=0.9, label="measured")
-            a.plot(t, tr.y_sim, color="#d62728", lw=0.5, label=f"simulated (Fit {tr.fit_percent:.1f} %)")
+            a.plot(st.t, st.y, color="0.35", lw=0.9, label="measured")
+            a.plot(st.t, st.y_sim, color="#d62728", lw=0.5, label=f"simulated (Fit {st.fit_percent:.1f} %)")
             a.set_title(f"{tr.title}: {tr.label}", loc="left")
             a.set_ylabel(f"output [{tr.output_unit}]" if tr.output_unit else "output")
             a.legend(loc="upper left", ncols=2)
-            # zoom window: where the measured signal's local variation is largest
-            dy = np.abs(np.diff(tr.y_sim)) if tr.y_sim.size > 1 else np.zeros(1)
-            w = max(1, int(round(zoom / tr.dt)))
-            if dy.size > w:
-                c = np.convolve(dy, np.ones(w), mode="valid")
-                k0 = int(np.argmax(c))
-            else:
-                k0 = 0
-            k1 = min(tr.y.size, k0 + w)
-            b.plot(t[k0:k1], tr.y[k0:k1], ".", color="0.35", ms=2.0, label="measured")
-            b.plot(t[k0:k1], tr.y_sim[k0:k1], color="#d62728", lw=0.9, label="simulated")
-            b.set_title(f"zoom {t[k0]:.2f}-{t[k1 - 1]:.2f} s", loc="left")
-            a.axvspan(t[k0], t[k1 - 1], color="#ffcc00", alpha=0.25, lw=0)
+            zt = st.zoom_t
+            b.plot(zt, st.zoom_y, ".", color="0.35", ms=2.0, label="measured")
+            b.plot(zt, st.zoom_y_sim, color="#d62728", lw=0.9, label="simulated")
+            if zt.size:
+                b.set_title(f"zoom {zt[0]:.2f}-{zt[-1]:.2f} s", loc="left")
+                a.axvspan(zt[0], zt[-1], color="#ffcc00", alpha=0.25, lw=0)
         for a in axs[-1]:
             a.set_xlabel("time [s]")
     return fig
 
 
-def identification_bode(traces: Sequence[IdentTrace], *, title: str | None = None,
-                        min_coherence: float = 0.8) -> Figure:
-    """Bode plot of every identified model with the H1 FRF of the recording and its coherence.
+def identification_bode(traces: Sequence[IdentTrace], *, title: str | None = None) -> Figure:
+    """Bode plot of every identified model with the stored H1 FRF of the recording and its coherence.
 
-    One column per trace: magnitude [dB], phase [deg] and coherence.  The models are drawn
-    sampled as the data were (``intersample``; see :mod:`mmtool.sysid.frf`); FRF points
-    with coherence below ``min_coherence`` are drawn faint.
+    One column per trace: magnitude [dB], phase [deg] and coherence over the stored frequency
+    range.  The models (stored num/den) are drawn sampled as the data were (``intersample``;
+    see :mod:`mmtool.sysid.frf`); FRF points with coherence below the stored ``min_coherence``
+    are drawn faint.
     """
-    from ..sysid.frf import frf, model_response
+    from ..sysid.frf import model_response
 
     with rc_context(STYLE):
         fig = _figure(title or "Identification: Bode of the identified models, H1 FRF and coherence")
@@ -342,41 +308,32 @@ def identification_bode(traces: Sequence[IdentTrace], *, title: str | None = Non
             return fig
         axs = fig.subplots(3, len(traces), squeeze=False, sharex="col", height_ratios=[2.0, 1.6, 1.0])
         for j, tr in enumerate(traces):
-            est = frf(tr.u, tr.y, dt=tr.dt, name=tr.label)
-            f = est.f_hz
-            fmax = 0.5 / tr.dt
-            sel = (f > 0)
-            good = sel & (est.coherence >= min_coherence)
-            f_lo = float(f[good][0]) if good.any() else float(f[sel][0])
-            f_hi = float(f[good][-1]) if good.any() else fmax
-            f_lo = max(f_lo / 2.0, float(f[sel][0]))
-            f_hi = min(fmax, f_hi * 2.0)
+            st = tr.stored
+            f, coh, min_coh = st.f_hz, st.coherence, st.min_coherence
+            f_lo, f_hi = st.f_range_hz
+            good = coh >= min_coh
+            bad = ~good
             fm = _logspace_hz(f_lo, f_hi * 0.999, 400)
             am, ap, ac = axs[0, j], axs[1, j], axs[2, j]
-            others = [m for m in tr.models if not (np.array_equal(m[0], tr.num) and np.array_equal(m[1], tr.den))]
+            _, num, den = st.models[0]
+            others = [(nu, de) for _, nu, de in st.models[1:]
+                      if not (np.array_equal(nu, num) and np.array_equal(de, den))]
             for k, (nu, de) in enumerate(others):
-                G = model_response((nu, de), fm, dt=tr.dt, intersample=tr.intersample)
+                G = model_response((nu, de), fm, dt=st.dt, intersample=st.intersample)
                 kw = dict(color="#9ecae1", lw=0.7)
                 am.semilogx(fm, _db(G), **kw, label=f"other positions ({len(others)})" if k == 0 else None)
                 ap.semilogx(fm, _phase_deg(G), **kw)
-            G = model_response((tr.num, tr.den), fm, dt=tr.dt, intersample=tr.intersample)
-            mag = est.magnitude_db
-            ph = np.degrees(np.angle(est.H))
-            # align the FRF phase branch with the model's
-            Gf = model_response((tr.num, tr.den), f[sel], dt=tr.dt, intersample=tr.intersample)
-            ph_sel = np.degrees(np.angle(Gf)) + np.degrees(np.angle(est.H[sel] / Gf))
-            ph_model = _phase_deg(Gf)
-            ph_sel = ph_sel + 360.0 * np.round((ph_model - ph_sel) / 360.0)
-            ph[sel] = ph_sel
-            bad = sel & ~good
-            am.semilogx(f[bad], mag[bad], ".", ms=2.0, color="0.75", label=f"H1 (coh < {min_coherence:g})")
+            G = model_response((num, den), fm, dt=st.dt, intersample=st.intersample)
+            mag = _db(st.H_abs)
+            ph = st.phase_deg
+            am.semilogx(f[bad], mag[bad], ".", ms=2.0, color="0.75", label=f"H1 (coh < {min_coh:g})")
             am.semilogx(f[good], mag[good], ".", ms=2.5, color="0.25", label="H1 FRF")
             am.semilogx(fm, _db(G), color="#d62728", lw=1.3, label="identified model")
             ap.semilogx(f[bad], ph[bad], ".", ms=2.0, color="0.75")
             ap.semilogx(f[good], ph[good], ".", ms=2.5, color="0.25")
             ap.semilogx(fm, _phase_deg(G), color="#d62728", lw=1.3)
-            ac.semilogx(f[sel], est.coherence[sel], color="0.25", lw=0.8)
-            ac.axhline(min_coherence, color="#d62728", ls="--", lw=0.7)
+            ac.semilogx(f, coh, color="0.25", lw=0.8)
+            ac.axhline(min_coh, color="#d62728", ls="--", lw=0.7)
             ac.set_ylim(0, 1.05)
             for a in (am, ap, ac):
                 a.set_xlim(f_lo, f_hi)

@@ -8,8 +8,8 @@ input              written by
 =================  ==========================================================================
 plant              ``mmtool identify MANIFEST.toml --json PLANT.json`` (or any plant JSON)
 identify           ``mmtool identify MANIFEST.toml --report-json RESULTS.json``
-                   (per-dataset results, groups, checks; the recordings it names are re-read
-                   for the time series and the FRF when they are still where they were)
+                   (per-dataset results, groups, checks, and the ``report_traces`` drawn on the
+                   identification pages: decimated time series, H1 FRF, models)
 tunes              ``mmtool tune PLANT.json --arch A --json tune_A.json`` (one per architecture;
                    ``--axis all`` files give one entry per axis)
 experiments        ``mmtool experiment all PLANT.json tune_*.json --json experiments.json``
@@ -24,8 +24,10 @@ The PDF is deterministic: identical inputs give identical bytes (``CreationDate=
 fixed producer in the metadata; matplotlib's PDF backend adds nothing else that varies).
 It is written atomically (temporary file, then renamed over the destination).
 
-The report draws what it is given and simulates nothing: the time-series page shows the
-first run of each collision and trajectory experiment as the experiments JSON stores it (the
+The report draws what it is given and simulates nothing: the identification pages show the
+time series, FRF and models the identification stored (``report_traces``; a results file
+without them, an older mmtool's, gets a note on the title page and no time-series or Bode
+pages); the experiments' time-series page shows the first run of each collision and trajectory experiment as the experiments JSON stores it (the
 ``trace`` of each result); a file without traces (an older mmtool's) is named on the title
 page instead.  The peg-in-hole is shown by its metrics only.
 
@@ -40,12 +42,10 @@ import io as _io
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import DataError
 from ..progress import Progress, report
 from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
@@ -56,7 +56,7 @@ from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment
                       text_page, tuning_table, tuning_weights)
 
 __all__ = ["ReportResult", "build_report", "render_report", "identification_traces", "experiment_traces",
-           "load_report_inputs", "SECTIONS"]
+           "load_report_inputs", "SECTIONS", "NO_TRACES"]
 
 SECTIONS = ("identification", "tuning", "experiments", "comparison table")
 
@@ -94,93 +94,35 @@ class ReportResult:
 
 # --------------------------------------------------------------------------- data for figures
 
-def _ident_from_dict(r: Mapping[str, Any]):
-    """Rebuild an :class:`~mmtool.sysid.ident_result.IdentResult` from its ``to_dict()`` JSON."""
-    from ..sysid.ident_result import IdentResult, Parameter
-    from ..sysid.metrics import FitMetrics
-
-    units = r.get("units", {})
-    fixed = set(r.get("fixed", []))
-    params = {k: Parameter(k, float(v), float(r.get("std", {}).get(k) or 0.0), units.get(k, ""), k in fixed)
-              for k, v in r["params"].items() if v is not None}
-    met = FitMetrics(float(r.get("fit_percent") or math.nan), float(r.get("mse") or math.nan),
-                     float(r.get("r2") or math.nan), int(r.get("n_samples") or 0))
-    return IdentResult(model=r["model"], params=params, metrics=met, per_experiment=(),
-                       iterations=int(r.get("iterations") or 0), converged=bool(r.get("converged")),
-                       message=str(r.get("message", "")), intersample=str(r.get("intersample", "zoh")),
-                       offset=str(r.get("offset", "estimate")),
-                       offsets=tuple(float(o) for o in r.get("offsets", []) if o is not None),
-                       k_env=float(r.get("k_env") or 0.0), method=str(r.get("method", "")))
-
-
-def _find_file(file: str, manifest: str | None) -> Path | None:
-    p = Path(file)
-    if p.is_file():
-        return p
-    if manifest:
-        q = Path(manifest).parent / file
-        if q.is_file():
-            return q
-        q = Path(manifest).parent / p.name
-        if q.is_file():
-            return q
-    return None
+NO_TRACES = "identify results store no traces: rerun mmtool identify"
 
 
 def identification_traces(identify: Any) -> tuple[dict[str, list[IdentTrace]], list[str]]:
     """One :class:`IdentTrace` per (axis, role, variant) of the dynamic models, by axis.
 
-    The first dataset of each group is re-read from its recording (the path in the results
-    JSON, else relative to the manifest) and simulated with its identified model; the
-    other datasets of the group contribute their models to the Bode figure.
+    Built from the ``report_traces`` the identification stored (the first dataset's decimated
+    time series and H1 FRF, and every model of the group; :mod:`mmtool.sysid.report_trace`):
+    nothing is re-read, re-simulated or re-estimated.
 
     Returns
     -------
     traces : dict axis -> list of IdentTrace
     notes : list of str
-        Recordings that could not be read.
+        :data:`NO_TRACES` for a results file without ``report_traces`` (an older mmtool's).
     """
-    from ..io import load_signals
-    from ..sysid.experiment import Experiment
+    from ..sysid.report_trace import ReportTrace
 
     d = as_dict(identify) or {}
-    manifest = d.get("manifest")
-    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
-    for ds in d.get("datasets", []):
-        if ds.get("model") in ("lowpass2", "flexure") and "result" in ds:
-            groups.setdefault((ds.get("axis", ""), ds.get("role", ""), ds.get("variant", "")), []).append(ds)
+    if "report_traces" not in d:
+        return {}, [NO_TRACES]
     out: dict[str, list[IdentTrace]] = {}
-    notes: list[str] = []
-    for (axis, role, variant), items in groups.items():
-        first = items[0]
-        path = _find_file(str(first.get("file", "")), manifest)
-        if path is None:
-            notes.append(f"recording {first.get('file')} of dataset {first.get('id')!r} not found: its time "
-                         f"series and FRF are not shown")
-            continue
-        try:
-            s = load_signals(path, columns=[first["input"], first["output"]], time=first.get("time"),
-                             rate_hz=first.get("rate_hz"), resample=bool(first.get("resample", False)))
-        except (DataError, ValueError, OSError) as e:
-            notes.append(f"dataset {first.get('id')!r}: {e}")
-            continue
-        res = _ident_from_dict(first["result"])
-        exp = Experiment(u=np.asarray(s[first["input"]]), y=np.asarray(s[first["output"]]), dt=s.dt,
-                         name=str(first.get("id")))
-        off = res.offsets[0] if (res.offset == "estimate" and len(res.offsets) == 1) else None
-        y_sim = res.simulate(exp, offset=off)
-        num, den = res.num_den()
-        models = tuple(_ident_from_dict(ds["result"]).num_den() for ds in items)
-        pe = first["result"].get("per_experiment") or []
-        fit = float(pe[0]["fit_percent"]) if pe else float(first["result"].get("fit_percent") or math.nan)
-        model = first.get("model")
-        label = str(first.get("id")) + (f" (1 of {len(items)} datasets)" if len(items) > 1 else "")
-        out.setdefault(axis, []).append(IdentTrace(
-            label=label, axis=axis, role=role, variant=variant, dt=s.dt, u=exp.u, y=exp.y, y_sim=y_sim,
-            num=num, den=den, intersample=res.intersample, fit_percent=fit,
-            input_unit=_UNITS.get((model, "in"), ""), output_unit=_UNITS.get((model, "out"), ""),
-            models=models))
-    return out, notes
+    for i, raw in enumerate(d.get("report_traces") or []):
+        st = raw if isinstance(raw, ReportTrace) else ReportTrace.from_dict(raw, source=f"report_traces[{i}]")
+        label = st.dataset + (f" (1 of {st.n_datasets} datasets)" if st.n_datasets > 1 else "")
+        out.setdefault(st.axis, []).append(IdentTrace(
+            label=label, stored=st, input_unit=_UNITS.get((st.model, "in"), ""),
+            output_unit=_UNITS.get((st.model, "out"), "")))
+    return out, []
 
 
 def experiment_traces(experiments: Any) -> tuple[dict[str, list[ExperimentTrace]], list[str]]:

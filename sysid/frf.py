@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import DataError, OptionError
+from ..lti.freqresp import tf_freqresp
 
 __all__ = ["FrfResult", "FrfComparison", "frf", "model_response", "compare_frf"]
 
@@ -193,8 +194,7 @@ def model_response(model: Any, f_hz: np.ndarray, *, dt: float | None = None,
     num, den = _num_den(model)
     f_hz = np.asarray(f_hz, dtype=float)
     if dt is None or intersample == "none":
-        s = 2j * np.pi * f_hz
-        return np.polyval(num, s) / np.polyval(den, s)
+        return tf_freqresp(num, den, 2.0 * np.pi * f_hz)
     numd, dend, _ = scipy.signal.cont2discrete((num, den), dt, method=intersample)
     z = np.exp(2j * np.pi * f_hz * dt)
     numd = np.atleast_1d(np.squeeze(numd))

@@ -33,7 +33,7 @@ import math
 import os
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -387,8 +387,9 @@ def read_manifest(path: str | os.PathLike) -> Manifest:
 
 # --------------------------------------------------------------------------- identification
 
-def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float):
-    """Identify one dataset (runs in a worker process with jobs > 1)."""
+def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float, trace: bool = False):
+    """Identify one dataset (runs in a worker process with jobs > 1); returns ``(result, trace)``,
+    ``trace`` the dataset's :class:`~mmtool.sysid.report_trace.ReportTrace` if asked for, else None."""
     from ..io import load_signals, load_table
     from .experiment import Experiment
     from .flexure import identify_flexure
@@ -404,15 +405,21 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float)
             s = load_signals(spec.file, columns=cols, time=spec.time, rate_hz=spec.rate_hz,
                              resample=spec.resample)
             F, x = s[spec.force], s[spec.position]
-        return identify_stiffness(F, x, name=spec.label)
+        return identify_stiffness(F, x, name=spec.label), None
     s = load_signals(spec.file, columns=[spec.input, spec.output], time=spec.time, rate_hz=spec.rate_hz,
                      resample=spec.resample)
     exp = Experiment(u=s[spec.input], y=s[spec.output], dt=s.dt, name=spec.label)
     if spec.model == "lowpass2":
-        return identify_lowpass2(exp, zeta=spec.zeta, intersample=spec.intersample, offset=spec.offset)
-    assert k_env is not None
-    return identify_flexure(exp, k_env=k_env, mass=spec.mass, k_env_std=k_env_std,
-                            intersample=spec.intersample, offset=spec.offset)
+        res = identify_lowpass2(exp, zeta=spec.zeta, intersample=spec.intersample, offset=spec.offset)
+    else:
+        assert k_env is not None
+        res = identify_flexure(exp, k_env=k_env, mass=spec.mass, k_env_std=k_env_std,
+                               intersample=spec.intersample, offset=spec.offset)
+    if not trace:
+        return res, None
+    from .report_trace import report_trace
+
+    return res, report_trace(exp, res, dataset=spec.id, axis=spec.axis, role=spec.role, variant=spec.variant)
 
 
 def _one_blas_thread():
@@ -423,7 +430,7 @@ def _one_blas_thread():
     return threadpool_limits(1)
 
 
-def _worker(args: tuple[DatasetSpec, float | None, float]):
+def _worker(args: tuple[DatasetSpec, float | None, float, bool]):
     """Identify one dataset, in the main process (jobs = 1) or a worker: one BLAS thread and
     warnings silenced in both (same arithmetic; the estimators put their warnings in the
     result).  Errors come back as values, so they are raised in manifest order."""
@@ -437,10 +444,10 @@ def _worker(args: tuple[DatasetSpec, float | None, float]):
             return ("error", type(e), str(e))
 
 
-def _run(tasks: list[tuple[DatasetSpec, float | None, float]], pool: ProcessPoolExecutor | None,
+def _run(tasks: list[tuple[DatasetSpec, float | None, float, bool]], pool: ProcessPoolExecutor | None,
          manifest: Path, progress: Progress | None, done0: int, total: int) -> list:
-    """Identify ``tasks`` (in ``pool`` if given); results in task order; the first error in
-    task order is raised with the manifest and dataset id."""
+    """Identify ``tasks`` (in ``pool`` if given); ``(result, trace or None)`` in task order; the
+    first error in task order is raised with the manifest and dataset id."""
     out: list = [None] * len(tasks)
     if pool is None or len(tasks) <= 1:
         for i, task in enumerate(tasks):
@@ -451,7 +458,7 @@ def _run(tasks: list[tuple[DatasetSpec, float | None, float]], pool: ProcessPool
         for n_done, _ in enumerate(_as_completed(futures), start=1):
             report(progress, "identify datasets", done0 + n_done, total)
         out = [f.result() for f in futures]
-    for (spec, _, _), r in zip(tasks, out):
+    for (spec, *_), r in zip(tasks, out):
         if r[0] == "error":
             cls, msg = r[1], r[2]
             if issubclass(cls, OptionError):  # the options came from the manifest's values: fix the file
@@ -727,6 +734,10 @@ class ManifestResult:
     truth_errors : tuple of dict
         With ``[setup] truth`` (emulated data): identified plant vs the truth per parameter,
         ``{axis, role, variant, param, truth, identified, rel_error}``.
+    traces : tuple of ReportTrace
+        What the report draws of each ``(axis, role, variant)`` group of dynamic models (its
+        first dataset's decimated time series, H1 FRF, and the group's models), in group order
+        (:mod:`mmtool.sysid.report_trace`).
     """
 
     manifest: Manifest
@@ -736,6 +747,7 @@ class ManifestResult:
     checks: tuple[CheckOutcome, ...] = ()
     notes: tuple[str, ...] = ()
     truth_errors: tuple[Mapping[str, Any], ...] = ()
+    traces: tuple[Any, ...] = ()
 
     @property
     def max_truth_error(self) -> Mapping[str, Any] | None:
@@ -778,6 +790,7 @@ class ManifestResult:
             "notes": list(self.notes),
             "truth_errors": [dict(e) for e in self.truth_errors],
             "plant": self.plant.to_dict() if self.plant is not None else None,
+            "report_traces": [t.to_dict() for t in self.traces],
         }
 
 
@@ -814,19 +827,28 @@ def identify_manifest(path: str | os.PathLike, *, jobs: int = 1,
     first = [d for d in m.datasets if d.model != "flexure"]
     flex = [d for d in m.datasets if d.model == "flexure"]
     results: dict[str, Any] = {}
+    traces: dict[str, Any] = {}
+    # the first dataset of each group of dynamic models carries what the report draws
+    firsts: dict[tuple[str, str, str], str] = {}
+    for d in m.datasets:
+        if d.model in ("lowpass2", "flexure"):
+            firsts.setdefault(d.group, d.id)
+    want = set(firsts.values())
     pool = _pool(min(jobs, total)) if jobs > 1 and total > 1 else None
     try:
-        rs1 = _run([(d, None, 0.0) for d in first], pool, Path(m.path), progress, 0, total)
-        results.update((d.id, r) for d, r in zip(first, rs1))
+        rs1 = _run([(d, None, 0.0, d.id in want) for d in first], pool, Path(m.path), progress, 0, total)
+        results.update((d.id, r) for d, (r, _) in zip(first, rs1))
+        traces.update((d.id, tr) for d, (_, tr) in zip(first, rs1) if tr is not None)
         tasks = []
         for d in flex:
             if d.k_env_from is not None:
                 ref = results[d.k_env_from]
-                tasks.append((d, ref.value("k_env"), float(ref.std("k_env"))))
+                tasks.append((d, ref.value("k_env"), float(ref.std("k_env")), d.id in want))
             else:
-                tasks.append((d, d.k_env, 0.0))
+                tasks.append((d, d.k_env, 0.0, d.id in want))
         rs2 = _run(tasks, pool, Path(m.path), progress, len(first), total)
-        results.update((d.id, r) for d, r in zip(flex, rs2))
+        results.update((d.id, r) for d, (r, _) in zip(flex, rs2))
+        traces.update((d.id, tr) for d, (_, tr) in zip(flex, rs2) if tr is not None)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -840,5 +862,10 @@ def identify_manifest(path: str | os.PathLike, *, jobs: int = 1,
         from ..contract import load_plant
 
         truth_errors = compare_with_truth(plant, load_plant(m.setup["truth"]))
+    group_traces = []
+    for g, id_ in firsts.items():
+        members = [d.id for d in m.datasets if d.group == g]
+        models = tuple((i, *(np.asarray(c, dtype=float) for c in ordered[i].num_den())) for i in members)
+        group_traces.append(replace(traces[id_], n_datasets=len(members), models=models))
     return ManifestResult(manifest=m, results=ordered, groups=groups, plant=plant, checks=checks,
-                          notes=notes, truth_errors=truth_errors)
+                          notes=notes, truth_errors=truth_errors, traces=tuple(group_traces))

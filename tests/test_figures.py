@@ -49,16 +49,24 @@ def data_axes(fig) -> list:
 
 @pytest.fixture(scope="module")
 def trace() -> F.IdentTrace:
+    """A synthetic chirp recording, identified, stored as the manifest stores it (plus a second model)."""
+    from dataclasses import replace
+
+    from mmtool.sysid.experiment import Experiment
+    from mmtool.sysid.lowpass2 import identify_lowpass2
+    from mmtool.sysid.report_trace import report_trace
+
     dt = 1e-3
     t = np.arange(6000) * dt
     u = 0.1 * np.sin(2 * np.pi * (1.0 + 1.5 * t) * t)  # linear chirp 1 -> 19 Hz
     wc = 2 * np.pi * 3.2
     num, den = np.array([1.25 * wc * wc]), np.array([1.0, 2 * wc, wc * wc])
-    y0 = lsim_ct(num, den, u, dt, intersample="zoh")
-    y = y0 + 1e-3 * np.random.default_rng(0).standard_normal(t.size)
-    return F.IdentTrace(label="synthetic", axis="x", role="macro", variant="", dt=dt, u=u, y=y, y_sim=y0,
-                        num=num, den=den, fit_percent=97.0, input_unit="m/s", output_unit="m/s",
-                        models=((num, den), (num * 1.01, den)))
+    y = lsim_ct(num, den, u, dt, intersample="zoh") + 1e-3 * np.random.default_rng(0).standard_normal(t.size)
+    exp = Experiment(u=u, y=y, dt=dt, name="synthetic")
+    res = identify_lowpass2(exp, zeta=1.0)
+    st = report_trace(exp, res, dataset="synthetic", axis="x", role="macro")
+    st = replace(st, n_datasets=2, models=st.models + (("other", st.models[0][1] * 1.01, st.models[0][2]),))
+    return F.IdentTrace(label="synthetic", stored=st, input_unit="m/s", output_unit="m/s")
 
 
 def _identify_json() -> dict:
@@ -131,6 +139,10 @@ def test_time_series(trace):
     assert len(data_axes(fig)) == 4
     ax = fig.axes[0]
     assert "[m/s]" in ax.get_ylabel() and fig.axes[-1].get_xlabel() == "time [s]"
+    # the stored envelope and zoom window, drawn as they are
+    st = trace.stored
+    assert np.array_equal(ax.lines[0].get_xdata(), st.t) and np.array_equal(ax.lines[1].get_ydata(), st.y_sim)
+    assert np.array_equal(fig.axes[1].lines[0].get_ydata(), st.zoom_y)
 
 
 def test_bode_overlays_frf_coherence_and_models(trace):

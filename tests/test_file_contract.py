@@ -246,6 +246,9 @@ def test_read_experiments_errors(made, tmp_path, change, match):
 @pytest.mark.parametrize("name,doc,reader,match", [
     ("i.json", {"datasets": [], "plant": {"axes": {}}}, read_identify_results, r"i\.json: plant: 'axes' must be"),
     ("i.json", {"datasets": 3}, read_identify_results, "key 'datasets' must be a list"),
+    ("i.json", {"datasets": [], "report_traces": 3}, read_identify_results, "key 'report_traces' must be a list"),
+    ("i.json", {"datasets": [], "report_traces": [{"dataset": "a"}]}, read_identify_results,
+     r"i\.json: report_traces\[0\]: key 'axis' missing; rerun mmtool identify"),
     ("f.json", {"model": "lowpass2"}, read_identify_fit, "no 'params' key"),
     ("t.json", {"arch": "rb", "axis": "x", "gains": RB}, read_tune, "needs 'gains' and 'weights'"),
 ], ids=["identify-bad-plant", "identify-datasets", "fit-no-params", "tune-no-weights"])

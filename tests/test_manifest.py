@@ -114,6 +114,38 @@ def test_to_dict_is_json(result, tmp_path):
     assert d["datasets"][0]["result"]["model"] == "lowpass2"
 
 
+def test_report_traces_one_per_dynamic_group(result, setup_dir, tmp_path):
+    """The first dataset of each (axis, role, variant) of lowpass2/flexure stores what the report
+    draws: a min/max envelope of its time series, a full-rate zoom, the FRF band, the group's models."""
+    from mmtool.contract import read_identify_results, write_identify_results
+    from mmtool.io import load_signals
+    from mmtool.sysid.report_trace import N_BUCKETS, ReportTrace
+
+    res, _ = result
+    groups = {}
+    for d in res.manifest.datasets:
+        if d.model != "stiffness":
+            groups.setdefault(d.group, []).append(d.id)
+    assert [(t.axis, t.role, t.variant) for t in res.traces] == list(groups)
+    for tr in res.traces:
+        ids = groups[(tr.axis, tr.role, tr.variant)]
+        assert tr.dataset == ids[0] and tr.n_datasets == len(ids) and [m[0] for m in tr.models] == ids
+        for (_, num, den), i in zip(tr.models, ids):
+            n2, d2 = res.results[i].num_den()
+            assert np.array_equal(num, n2) and np.array_equal(den, d2)
+        assert tr.t.size == tr.y.size == tr.y_sim.size <= 2 * N_BUCKETS
+        spec = res.manifest.dataset(tr.dataset)
+        y = load_signals(spec.file, columns=[spec.input, spec.output], time=spec.time,
+                         rate_hz=spec.rate_hz)[spec.output]
+        assert tr.y.min() == pytest.approx(y.min(), rel=1e-5) and tr.y.max() == pytest.approx(y.max(), rel=1e-5)
+        assert tr.zoom_t.size == round(0.25 / tr.dt) and np.all(np.diff(tr.zoom_t) > 0)
+        lo, hi = tr.f_range_hz
+        assert tr.f_hz[1] >= lo * (1 - 1e-5) and tr.f_hz[-2] <= hi * (1 + 1e-5) and np.all((tr.coherence >= 0) & (tr.coherence <= 1))
+    write_identify_results(tmp_path / "r.json", res)
+    back = read_identify_results(tmp_path / "r.json")["report_traces"]
+    assert [ReportTrace.from_dict(b).to_dict() for b in back] == [t.to_dict() for t in res.traces]
+
+
 def test_jobs_give_identical_results(setup_dir, result):
     res1, _ = result
     res2 = identify_manifest(setup_dir / "manifest.toml", jobs=2)

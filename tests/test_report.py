@@ -14,7 +14,7 @@ from mmtool.cli import app
 from mmtool.contract import save_plant
 from mmtool.io import write_json
 from mmtool.models import default_plant
-from mmtool.reports.pdf import build_report, render_report
+from mmtool.reports.pdf import NO_TRACES, build_report, render_report
 from mmtool.tuning.analysis import analyse, tune_curves
 from mmtool.tuning.weights import paper_weights
 
@@ -67,7 +67,7 @@ def test_pdf_valid_pages_and_missing_parts(inputs, tmp_path):
     assert r.titles[0] == "title page" and "tuning x: weights" in r.titles
     assert r.n_bytes == len(data)
     joined = " ".join(r.missing)
-    assert "experiment results" in joined and "'lf'" in joined and "missing.csv" in joined
+    assert "experiment results" in joined and "'lf'" in joined and NO_TRACES in joined
 
 
 def test_deterministic_bytes(inputs):
@@ -208,3 +208,55 @@ def test_experiments_without_traces_are_named_not_simulated(experiments, monkeyp
     assert "experiments: time series" not in r.titles and "experiments: runs" in r.titles
     note = next(m for m in r.missing if "no time series" in m)
     assert "collision_inside unified" in note and "trajectory rb" in note and "rerun mmtool experiment" in note
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory) -> dict:
+    """The results JSON of a small emulated manifest (tests/manifest_fixtures.py), as read back."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from manifest_fixtures import make_setup
+
+    from mmtool.contract import read_identify_results, write_identify_results
+    from mmtool.sysid.manifest import identify_manifest
+
+    root = tmp_path_factory.mktemp("ident")
+    make_setup(root)
+    write_identify_results(root / "identify.json", identify_manifest(root / "manifest.toml"))
+    return read_identify_results(root / "identify.json")
+
+
+def test_identification_pages_are_drawn_from_the_stored_traces(identified, monkeypatch):
+    """No recording is read, no model simulated, no FRF estimated: the report draws what is stored."""
+    import mmtool.io
+    import mmtool.sysid.frf
+    from mmtool.sysid.ident_result import IdentResult
+
+    def boom(*a, **k):
+        raise AssertionError("the report re-derived what the identification stored")
+
+    monkeypatch.setattr(mmtool.io, "load_signals", boom)
+    monkeypatch.setattr(IdentResult, "simulate", boom)
+    monkeypatch.setattr(mmtool.sysid.frf, "frf", boom)
+    monkeypatch.setattr("mmtool.sysid.simulate.lsim_ct", boom)
+    data, r = render_report(identify=identified)
+    assert "identification x: time series" in r.titles and "identification x: Bode" in r.titles
+    assert not any(NO_TRACES in m for m in r.missing) and pdf_pages(data) == r.pages
+
+
+def test_results_without_traces_get_a_note_not_computation(identified, monkeypatch):
+    import mmtool.io
+    from mmtool.sysid.ident_result import IdentResult
+
+    def boom(*a, **k):
+        raise AssertionError("computed instead of noting the missing traces")
+
+    monkeypatch.setattr(mmtool.io, "load_signals", boom)
+    monkeypatch.setattr(IdentResult, "simulate", boom)
+    old = {k: v for k, v in identified.items() if k != "report_traces"}
+    _, r = render_report(identify=old)
+    assert NO_TRACES in r.missing
+    assert not any("time series" in t or "Bode" in t for t in r.titles)
+    assert "identification: parameter table" in r.titles
