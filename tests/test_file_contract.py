@@ -251,7 +251,8 @@ def test_read_experiments_errors(made, tmp_path, change, match):
      r"i\.json: report_traces\[0\]: key 'axis' missing; rerun mmtool identify"),
     ("f.json", {"model": "lowpass2"}, read_identify_fit, "no 'params' key"),
     ("t.json", {"arch": "rb", "axis": "x", "gains": RB}, read_tune, "needs 'gains' and 'weights'"),
-], ids=["identify-bad-plant", "identify-datasets", "fit-no-params", "tune-no-weights"])
+], ids=["identify-bad-plant", "identify-datasets", "identify-traces-not-list", "identify-trace-key",
+       "fit-no-params", "tune-no-weights"])
 def test_other_readers_refuse_in_one_line(tmp_path, name, doc, reader, match):
     p = tmp_path / name
     p.write_text(json.dumps(doc))
