@@ -41,9 +41,11 @@ from __future__ import annotations
 import copy
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
+
+import numpy as np
 
 from .architectures.registry import check_gains, names as known_architectures
 from .errors import DataError, OptionError, PlantError
@@ -53,7 +55,7 @@ from .models import Plant
 __all__ = ["load_plant", "save_plant",
            "write_identify_fit", "read_identify_fit", "write_identify_results", "read_identify_results",
            "tune_document", "write_tune", "TuneFile", "read_tune", "GainsFile", "read_gains",
-           "experiments_document", "write_experiments", "read_experiments", "CONFIG_INF_KEYS"]
+           "experiments_document", "write_experiments", "read_experiments", "CONFIG_INF_KEYS", "ReportTrace"]
 
 #: Keys of the emulator options (``"config"`` of an experiments JSON and of every result's
 #: ``settings``) whose ``null`` means ``inf``.
@@ -166,7 +168,7 @@ def read_identify_results(path: str | os.PathLike) -> dict[str, Any]:
 
     Checks ``datasets`` (a list of objects), the ``plant`` it carries (a plant JSON, or null)
     and, if present, ``report_traces`` (a list of
-    :class:`~mmtool.sysid.report_trace.ReportTrace` JSON objects; a file without the key, an
+    :class:`ReportTrace` JSON objects; a file without the key, an
     older mmtool's, is accepted and its report says the traces are missing).
 
     Raises
@@ -185,14 +187,164 @@ def read_identify_results(path: str | os.PathLike) -> dict[str, Any]:
     if d.get("plant") is not None:
         Plant.from_dict(d["plant"], source=f"{src}: plant")
     if "report_traces" in d:
-        from .sysid.report_trace import ReportTrace
-
         tr = d["report_traces"]
         if not isinstance(tr, list):
             raise DataError(f"{src}: key 'report_traces' must be a list of objects (one per group); {fix}")
         for i, t in enumerate(tr):
             ReportTrace.from_dict(t, source=f"{src}: report_traces[{i}]")
     return dict(d)
+
+
+# --------------------------------------------------------------------------- report traces
+
+_TRACE_ARRAYS = ("t", "y", "y_sim", "zoom_t", "zoom_y", "zoom_y_sim", "f_hz", "H_abs", "phase_deg", "coherence")
+
+
+def _ro(a: Any) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class ReportTrace:
+    """The stored signals and models of one identified group, as the report draws them
+    (``report_traces`` of the manifest results JSON; built by
+    :func:`mmtool.sysid.report_trace.report_trace`, which describes how).
+
+    Attributes
+    ----------
+    dataset : str
+        Id of the dataset the signals are from (the group's first in manifest order).
+    axis, role, variant, model : str
+        The group (``role`` and ``model`` as in the manifest).
+    n_datasets : int
+        Datasets in the group.
+    dt : float
+        Sample period of the recording [s].
+    intersample : str
+        ``"zoh"`` / ``"foh"``: how the models are sampled to compare with the FRF.
+    fit_percent : float
+        Simulation Fit% of this dataset [%].
+    t : ndarray
+        Times of the envelope points [s] (two per bucket).
+    y, y_sim : ndarray
+        Envelope of the measured and of the simulated output (output unit).
+    zoom_t, zoom_y, zoom_y_sim : ndarray
+        The zoom window at the full rate: times [s], measured and simulated output.
+    f_hz : ndarray
+        FRF frequencies inside ``f_range_hz`` [Hz].
+    H_abs : ndarray
+        ``|H1|`` (output unit per input unit).
+    phase_deg : ndarray
+        Phase of H1 on the model's branch [deg].
+    coherence : ndarray
+        Magnitude-squared coherence [-].
+    min_coherence : float
+        Coherence threshold of the band.
+    f_range_hz : (float, float)
+        Frequency range the Bode figure shows [Hz].
+    models : tuple of (str, ndarray, ndarray)
+        ``(dataset id, num, den)`` of every dataset of the group, this one first.
+    """
+
+    dataset: str
+    axis: str
+    role: str
+    variant: str
+    model: str
+    n_datasets: int
+    dt: float
+    intersample: str
+    fit_percent: float
+    t: np.ndarray
+    y: np.ndarray
+    y_sim: np.ndarray
+    zoom_t: np.ndarray
+    zoom_y: np.ndarray
+    zoom_y_sim: np.ndarray
+    f_hz: np.ndarray
+    H_abs: np.ndarray
+    phase_deg: np.ndarray
+    coherence: np.ndarray
+    min_coherence: float
+    f_range_hz: tuple[float, float]
+    models: tuple[tuple[str, np.ndarray, np.ndarray], ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {k: getattr(self, k) for k in ("dataset", "axis", "role", "variant", "model",
+                                                           "n_datasets", "dt", "intersample", "fit_percent")}
+        d.update({k: getattr(self, k).tolist() for k in _TRACE_ARRAYS})
+        d["min_coherence"] = self.min_coherence
+        d["f_range_hz"] = list(self.f_range_hz)
+        d["models"] = [{"id": i, "num": n.tolist(), "den": de.tolist()} for i, n, de in self.models]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Any, *, source: str = "report trace") -> "ReportTrace":
+        """Rebuild from :meth:`to_dict` JSON.
+
+        Raises
+        ------
+        DataError
+            A key is missing or of the wrong type, or arrays that belong together differ in length;
+            the message names ``source`` and the key.
+        """
+        fix = "rerun mmtool identify MANIFEST.toml --report-json RESULTS.json"
+        if not isinstance(d, Mapping):
+            raise DataError(f"{source}: expected an object, got {type(d).__name__}; {fix}")
+
+        def get(key, kind):
+            if key not in d:
+                raise DataError(f"{source}: key {key!r} missing; {fix}")
+            v = d[key]
+            try:
+                if kind == "array":
+                    a = np.asarray([math.nan if x is None else x for x in v], dtype=float)
+                    if a.ndim != 1:
+                        raise ValueError
+                    return _ro(a)
+                if kind == "float":
+                    return math.nan if v is None else float(v)
+                if kind == "int":
+                    return int(v)
+                return str(v)
+            except (TypeError, ValueError):
+                raise DataError(f"{source}: key {key!r}: expected {'a list of numbers' if kind == 'array' else 'a ' + kind}"
+                                f", got {v!r:.60}; {fix}") from None
+
+        kw: dict[str, Any] = {k: get(k, "str") for k in ("dataset", "axis", "role", "variant", "model",
+                                                          "intersample")}
+        kw.update(n_datasets=get("n_datasets", "int"), dt=get("dt", "float"), fit_percent=get("fit_percent", "float"),
+                  min_coherence=get("min_coherence", "float"))
+        kw.update({k: get(k, "array") for k in _TRACE_ARRAYS})
+        fr = get("f_range_hz", "array")
+        if fr.size != 2:
+            raise DataError(f"{source}: key 'f_range_hz': expected [f_lo, f_hi] in Hz; {fix}")
+        kw["f_range_hz"] = (float(fr[0]), float(fr[1]))
+        for keys in (("t", "y", "y_sim"), ("zoom_t", "zoom_y", "zoom_y_sim"),
+                     ("f_hz", "H_abs", "phase_deg", "coherence")):
+            n = {kw[k].size for k in keys}
+            if len(n) != 1:
+                raise DataError(f"{source}: keys {', '.join(keys)} must have one length, got "
+                                f"{', '.join(str(kw[k].size) for k in keys)}; {fix}")
+        if not (kw["dt"] > 0):
+            raise DataError(f"{source}: key 'dt': must be a positive sample period in s; {fix}")
+        ms = d.get("models", [])
+        if not isinstance(ms, list) or not all(isinstance(m, Mapping) for m in ms):
+            raise DataError(f"{source}: key 'models': expected a list of {{id, num, den}}; {fix}")
+        models = []
+        for j, m in enumerate(ms):
+            try:
+                num = _ro(np.asarray(m["num"], dtype=float))
+                den = _ro(np.asarray(m["den"], dtype=float))
+            except (KeyError, TypeError, ValueError):
+                raise DataError(f"{source}: models[{j}]: expected {{id, num, den}} with lists of numbers; "
+                                f"{fix}") from None
+            models.append((str(m.get("id", "")), num, den))
+        kw["models"] = tuple(models)
+        return cls(**kw)
+
 
 
 # --------------------------------------------------------------------------- tune JSON

@@ -246,7 +246,7 @@ class IdentTrace:
         Dataset id or a description (legend / titles).
     stored : ReportTrace
         The decimated time series, H1 FRF and models of the group
-        (:class:`mmtool.sysid.report_trace.ReportTrace`), drawn as they are.
+        (:class:`mmtool.contract.ReportTrace`, built by :mod:`mmtool.sysid.report_trace`), drawn as they are.
     input_unit, output_unit : str
         Units of the input and the output (``"m/s"``, ``"m"``).
     """

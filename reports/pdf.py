@@ -110,7 +110,7 @@ def identification_traces(identify: Any) -> tuple[dict[str, list[IdentTrace]], l
     notes : list of str
         :data:`NO_TRACES` for a results file without ``report_traces`` (an older mmtool's).
     """
-    from ..sysid.report_trace import ReportTrace
+    from ..contract import ReportTrace
 
     d = as_dict(identify) or {}
     if "report_traces" not in d:

@@ -389,7 +389,7 @@ def read_manifest(path: str | os.PathLike) -> Manifest:
 
 def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float, trace: bool = False):
     """Identify one dataset (runs in a worker process with jobs > 1); returns ``(result, trace)``,
-    ``trace`` the dataset's :class:`~mmtool.sysid.report_trace.ReportTrace` if asked for, else None."""
+    ``trace`` the dataset's :class:`~mmtool.contract.ReportTrace` if asked for, else None."""
     from ..io import load_signals, load_table
     from .experiment import Experiment
     from .flexure import identify_flexure
@@ -734,7 +734,7 @@ class ManifestResult:
     truth_errors : tuple of dict
         With ``[setup] truth`` (emulated data): identified plant vs the truth per parameter,
         ``{axis, role, variant, param, truth, identified, rel_error}``.
-    traces : tuple of ReportTrace
+    traces : tuple of mmtool.contract.ReportTrace
         What the report draws of each ``(axis, role, variant)`` group of dynamic models (its
         first dataset's decimated time series, H1 FRF, and the group's models), in group order
         (:mod:`mmtool.sysid.report_trace`).

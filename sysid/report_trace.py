@@ -3,8 +3,9 @@
 The report (:mod:`mmtool.reports.pdf`) draws what it is given and never re-reads a recording,
 re-simulates a model or re-estimates an FRF.  :func:`identify_manifest
 <mmtool.sysid.manifest.identify_manifest>` therefore stores, for the first dataset of every
-``(axis, role, variant)`` group of dynamic models (lowpass2, flexure), a :class:`ReportTrace`
-(``report_traces`` of the results JSON, ``docs/contract.md`` section 4.3):
+``(axis, role, variant)`` group of dynamic models (lowpass2, flexure), a
+:class:`~mmtool.contract.ReportTrace` (``report_traces`` of the results JSON,
+``docs/contract.md`` section 4.3), built here by :func:`report_trace`:
 
 time series
     Measured and simulated output (zero initial state, offset as fitted) decimated to a
@@ -30,15 +31,13 @@ Numbers of the arrays are rounded to :data:`DIGITS` significant digits (determin
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import DataError
+from ..contract import ReportTrace
 
-__all__ = ["DIGITS", "N_BUCKETS", "ZOOM_S", "MIN_COHERENCE", "ReportTrace", "envelope", "report_trace"]
+__all__ = ["DIGITS", "N_BUCKETS", "ZOOM_S", "MIN_COHERENCE", "envelope", "report_trace"]
 
 #: Significant digits of the stored arrays.
 DIGITS = 6
@@ -48,9 +47,6 @@ N_BUCKETS = 500
 ZOOM_S = 0.25
 #: Coherence that defines the band of the FRF (and that the figure marks).
 MIN_COHERENCE = 0.8
-
-_ARRAYS = ("t", "y", "y_sim", "zoom_t", "zoom_y", "zoom_y_sim", "f_hz", "H_abs", "phase_deg", "coherence")
-
 
 def _round(a: Any, digits: int = DIGITS) -> np.ndarray:
     """``a`` rounded to ``digits`` significant digits (as ``float(f"{x:.{digits}g}")``)."""
@@ -62,144 +58,6 @@ def _ro(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
     a.setflags(write=False)
     return a
-
-
-@dataclass(frozen=True)
-class ReportTrace:
-    """The stored signals and models of one identified group, as the report draws them.
-
-    Attributes
-    ----------
-    dataset : str
-        Id of the dataset the signals are from (the group's first in manifest order).
-    axis, role, variant, model : str
-        The group (``role`` and ``model`` as in the manifest).
-    n_datasets : int
-        Datasets in the group.
-    dt : float
-        Sample period of the recording [s].
-    intersample : str
-        ``"zoh"`` / ``"foh"``: how the models are sampled to compare with the FRF.
-    fit_percent : float
-        Simulation Fit% of this dataset [%].
-    t : ndarray
-        Times of the envelope points [s] (two per bucket).
-    y, y_sim : ndarray
-        Envelope of the measured and of the simulated output (output unit).
-    zoom_t, zoom_y, zoom_y_sim : ndarray
-        The zoom window at the full rate: times [s], measured and simulated output.
-    f_hz : ndarray
-        FRF frequencies inside ``f_range_hz`` [Hz].
-    H_abs : ndarray
-        ``|H1|`` (output unit per input unit).
-    phase_deg : ndarray
-        Phase of H1 on the model's branch [deg].
-    coherence : ndarray
-        Magnitude-squared coherence [-].
-    min_coherence : float
-        Coherence threshold of the band.
-    f_range_hz : (float, float)
-        Frequency range the Bode figure shows [Hz].
-    models : tuple of (str, ndarray, ndarray)
-        ``(dataset id, num, den)`` of every dataset of the group, this one first.
-    """
-
-    dataset: str
-    axis: str
-    role: str
-    variant: str
-    model: str
-    n_datasets: int
-    dt: float
-    intersample: str
-    fit_percent: float
-    t: np.ndarray
-    y: np.ndarray
-    y_sim: np.ndarray
-    zoom_t: np.ndarray
-    zoom_y: np.ndarray
-    zoom_y_sim: np.ndarray
-    f_hz: np.ndarray
-    H_abs: np.ndarray
-    phase_deg: np.ndarray
-    coherence: np.ndarray
-    min_coherence: float
-    f_range_hz: tuple[float, float]
-    models: tuple[tuple[str, np.ndarray, np.ndarray], ...] = field(default_factory=tuple)
-
-    def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {k: getattr(self, k) for k in ("dataset", "axis", "role", "variant", "model",
-                                                           "n_datasets", "dt", "intersample", "fit_percent")}
-        d.update({k: getattr(self, k).tolist() for k in _ARRAYS})
-        d["min_coherence"] = self.min_coherence
-        d["f_range_hz"] = list(self.f_range_hz)
-        d["models"] = [{"id": i, "num": n.tolist(), "den": de.tolist()} for i, n, de in self.models]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: Any, *, source: str = "report trace") -> "ReportTrace":
-        """Rebuild from :meth:`to_dict` JSON.
-
-        Raises
-        ------
-        DataError
-            A key is missing or of the wrong type, or arrays that belong together differ in length;
-            the message names ``source`` and the key.
-        """
-        fix = "rerun mmtool identify MANIFEST.toml --report-json RESULTS.json"
-        if not isinstance(d, Mapping):
-            raise DataError(f"{source}: expected an object, got {type(d).__name__}; {fix}")
-
-        def get(key, kind):
-            if key not in d:
-                raise DataError(f"{source}: key {key!r} missing; {fix}")
-            v = d[key]
-            try:
-                if kind == "array":
-                    a = np.asarray([math.nan if x is None else x for x in v], dtype=float)
-                    if a.ndim != 1:
-                        raise ValueError
-                    return _ro(a)
-                if kind == "float":
-                    return math.nan if v is None else float(v)
-                if kind == "int":
-                    return int(v)
-                return str(v)
-            except (TypeError, ValueError):
-                raise DataError(f"{source}: key {key!r}: expected {'a list of numbers' if kind == 'array' else 'a ' + kind}"
-                                f", got {v!r:.60}; {fix}") from None
-
-        kw: dict[str, Any] = {k: get(k, "str") for k in ("dataset", "axis", "role", "variant", "model",
-                                                          "intersample")}
-        kw.update(n_datasets=get("n_datasets", "int"), dt=get("dt", "float"), fit_percent=get("fit_percent", "float"),
-                  min_coherence=get("min_coherence", "float"))
-        kw.update({k: get(k, "array") for k in _ARRAYS})
-        fr = get("f_range_hz", "array")
-        if fr.size != 2:
-            raise DataError(f"{source}: key 'f_range_hz': expected [f_lo, f_hi] in Hz; {fix}")
-        kw["f_range_hz"] = (float(fr[0]), float(fr[1]))
-        for keys in (("t", "y", "y_sim"), ("zoom_t", "zoom_y", "zoom_y_sim"),
-                     ("f_hz", "H_abs", "phase_deg", "coherence")):
-            n = {kw[k].size for k in keys}
-            if len(n) != 1:
-                raise DataError(f"{source}: keys {', '.join(keys)} must have one length, got "
-                                f"{', '.join(str(kw[k].size) for k in keys)}; {fix}")
-        if not (kw["dt"] > 0):
-            raise DataError(f"{source}: key 'dt': must be a positive sample period in s; {fix}")
-        ms = d.get("models", [])
-        if not isinstance(ms, list) or not all(isinstance(m, Mapping) for m in ms):
-            raise DataError(f"{source}: key 'models': expected a list of {{id, num, den}}; {fix}")
-        models = []
-        for j, m in enumerate(ms):
-            try:
-                num = _ro(np.asarray(m["num"], dtype=float))
-                den = _ro(np.asarray(m["den"], dtype=float))
-            except (KeyError, TypeError, ValueError):
-                raise DataError(f"{source}: models[{j}]: expected {{id, num, den}} with lists of numbers; "
-                                f"{fix}") from None
-            models.append((str(m.get("id", "")), num, den))
-        kw["models"] = tuple(models)
-        return cls(**kw)
 
 
 def envelope(t: np.ndarray, signals: Sequence[np.ndarray], n_buckets: int = N_BUCKETS
@@ -254,7 +112,7 @@ def _zoom(y_sim: np.ndarray, dt: float, zoom_s: float) -> tuple[int, int]:
 def report_trace(exp: Any, result: Any, *, dataset: str, axis: str, role: str, variant: str = "",
                  n_buckets: int = N_BUCKETS, zoom_s: float = ZOOM_S,
                  min_coherence: float = MIN_COHERENCE) -> ReportTrace:
-    """The :class:`ReportTrace` of one dataset: its recording ``exp`` and its identified ``result``.
+    """The :class:`~mmtool.contract.ReportTrace` of one dataset: its recording ``exp`` and its identified ``result``.
 
     Parameters
     ----------

@@ -117,9 +117,9 @@ def test_to_dict_is_json(result, tmp_path):
 def test_report_traces_one_per_dynamic_group(result, setup_dir, tmp_path):
     """The first dataset of each (axis, role, variant) of lowpass2/flexure stores what the report
     draws: a min/max envelope of its time series, a full-rate zoom, the FRF band, the group's models."""
-    from mmtool.contract import read_identify_results, write_identify_results
+    from mmtool.contract import ReportTrace, read_identify_results, write_identify_results
     from mmtool.io import load_signals
-    from mmtool.sysid.report_trace import N_BUCKETS, ReportTrace
+    from mmtool.sysid.report_trace import N_BUCKETS
 
     res, _ = result
     groups = {}
