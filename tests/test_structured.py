@@ -337,3 +337,9 @@ def test_multi_peak_optimum_matches_derivative_free_polish():
     nm = scipy.optimize.minimize(f, [r.values[k] for k in names], method="Nelder-Mead",
                                  options={"maxfev": 1500, "xatol": 1e-12, "fatol": 1e-12})
     assert r.gamma <= nm.fun * (1 + 2e-5)
+    # the optimum has three equal peaks (near 0.11, 13 and 121 rad/s) and an active margin; the
+    # polish reaches it (10.279961 with casadi 3.7.2 and 3.8.2 alike).  Without a second-order
+    # correction of the margin rows it stopped at 10.2850 or 10.2851 (depending on the casadi
+    # version), where Nelder-Mead from that point may stall too, so the check above alone can miss it.
+    assert r.abscissa == pytest.approx(-0.05, abs=1e-6)
+    assert r.gamma < 10.2800

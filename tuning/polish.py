@@ -6,13 +6,21 @@ local peak of ``sigma_max`` within 50 % of the worst (found on a modal frequency
 :func:`_sigma_grid`, and refined, :func:`_peaks`) for every plant, and the rightmost
 closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t, alpha_i + h_i d <=
 abscissa_max`` (casadi ``conic`` with HiGHS; damped-BFGS Hessian of the Lagrangian) and
-accepts a step only if the exact AB13DD norm decreases.  This settles optima with several
-equal peaks, where BFGS alone stalls.
+accepts a step only if the exact AB13DD norm decreases and the margin holds.  This settles
+optima with several equal peaks, where BFGS alone stalls.  On an active margin the QP's step
+ends on the linearized margin, which the curved spectral abscissa then overshoots by
+``O(|d|^2)``; such a step is corrected (the margin rows shifted by the curvature seen at the
+trial point, Fletcher's second-order correction) rather than rejected, as rejecting it would
+shrink the trust region until the polish stops where it started.
 
 References
 ----------
 P. Apkarian and D. Noll, "Nonsmooth H-infinity synthesis", IEEE Trans.
 Automatic Control 51(1), 71-86, 2006.
+R. Fletcher, "Second order corrections for non-differentiable optimization", in
+Numerical Analysis (Dundee 1981), Lecture Notes in Mathematics 912, Springer, 85-114, 1982.
+J. Nocedal and S. J. Wright, "Numerical Optimization", 2nd ed., Springer, 2006, ch. 15
+(second-order correction).
 """
 
 from __future__ import annotations
@@ -150,7 +158,8 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
     Each iteration linearizes every local peak of every plant within 50 % of the worst one and
     the rightmost closed-loop eigenvalues, solves the QP (casadi conic, HiGHS) with a damped-BFGS
     Hessian of the Lagrangian, and accepts the step if the exact worst-case norm (AB13DD)
-    decreases with the margin kept.  Returns (x, f, iterations).
+    decreases with the margin kept (a step that breaks the margin is first re-solved with the
+    margin rows corrected for its curvature, up to 3 times).  Returns (x, f, iterations).
     """
     n = x.size
     kpk, keig = 12, 6
@@ -170,25 +179,41 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
         return {"x": x, "v": v, "dv": dv, "f": f, "alpha": alpha, "per": per}
 
     def linearize(S):
-        rows, rhs, kinds = [], [], []
-        for mats, jac, r in S["per"]:
+        rows, rhs, kinds, plant = [], [], [], []
+        for p, (mats, jac, r) in enumerate(S["per"]):
             for w in _peaks(mats, r.peak_w, kmax=kpk):
                 sk, gv = sigma_max_grad(mats, w)
                 rows.append(np.concatenate([(gv @ jac) * S["dv"], [-1.0]]))
                 rhs.append(-sk)
                 kinds.append(("peak", w))
+                plant.append(-1)
             for a, G in eig_grads(mats[0], keig):
                 full = np.zeros(jac.shape[0])
                 full[:G.size] = G.T.ravel()
                 rows.append(np.concatenate([(full @ jac) * S["dv"], [0.0]]))
                 rhs.append(amax - a)
                 kinds.append(("eig", a))
-        return np.array(rows), np.array(rhs), kinds
+                plant.append(p)
+        return np.array(rows), np.array(rhs), kinds, np.array(plant)
+
+    def corrected(N, d, rows, rhs, eig_of):
+        """Margin rows shifted by the curvature seen at the trial point (second-order correction):
+        plant p's rows ``alpha_i + h_i d <= amax`` become ``... <= amax - c_p - backoff`` with
+        ``c_p = alpha_p(x + d) - max_i (alpha_i + h_i d)``; the small back-off keeps the
+        corrected step strictly inside the margin although ``c_p`` changes a little with it."""
+        out = rhs.copy()
+        for p, (_, _, r) in enumerate(N["per"]):
+            mine = eig_of == p
+            if mine.any():
+                lin = float(np.max(rows[mine, :n] @ d - rhs[mine])) + amax
+                out[mine] -= max(r.abscissa - lin, 0.0) + backoff
+        return out
 
     S = evaluate(x)
     if S is None:
         return x, math.inf, 0
-    rows, rhs, kinds = linearize(S)
+    rows, rhs, kinds, eig_of = linearize(S)
+    backoff = 1e-9 * abs(amax)
     Hd = np.eye(n)
     delta = 0.5
     it = 0
@@ -207,6 +232,18 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
             delta *= 0.25
             continue
         N = evaluate(S["x"] + d)
+        for _ in range(3):
+            # the QP's step ends on the linearized margin, which the curved alpha(x) then
+            # overshoots by O(|d|^2): correct the margin rows by that curvature and re-solve
+            # (Fletcher's second-order correction) instead of shrinking the trust region,
+            # which would stall on an active margin
+            if N is None or N["alpha"] <= amax:
+                break
+            d2, t2, lam2, ok2 = qp.solve(Hd, rows, corrected(N, d, rows, rhs, eig_of), delta, S["f"])
+            if not ok2 or not np.all(np.isfinite(d2)):
+                break
+            d, t, lam = d2, t2, lam2
+            N = evaluate(S["x"] + d)
         if N is None or N["alpha"] > amax:
             delta = 0.25 * float(np.max(np.abs(d)))
             if delta < 1e-10:
@@ -220,7 +257,7 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
                 break
             continue
         # accepted: damped BFGS on the Lagrangian gradient (multipliers of this QP)
-        rows_n, rhs_n, kinds_n = linearize(N)
+        rows_n, rhs_n, kinds_n, eig_of_n = linearize(N)
         gL_old = lam @ rows[:, :n]
         gL_new = _lagr_grad(lam, kinds, rows_n, kinds_n, n)
         s_, y_ = d, gL_new - gL_old
@@ -234,7 +271,7 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
         if rho > 0.75 and np.max(np.abs(d)) > 0.9 * delta:
             delta *= 2.0
         improved = actual
-        S, rows, rhs, kinds = N, rows_n, rhs_n, kinds_n
+        S, rows, rhs, kinds, eig_of = N, rows_n, rhs_n, kinds_n, eig_of_n
         if improved <= ftol * abs(S["f"]) and it > 3:
             break
     return S["x"], S["f"], it
