@@ -80,9 +80,10 @@ def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 
         right = sv[i + 1] if i + 1 < len(w) else -math.inf
         if sv[i] >= left and sv[i] >= right and sv[i] >= (1 - rel) * max(top, dnorm):
             cand.append(i)
-    out: list[tuple[float, float]] = []
+    out: list[tuple[float, float, float, float]] = []
     for i in cand:
         a, b = (w[i - 1] if i > 0 else w[i]), (w[i + 1] if i + 1 < len(w) else w[i] * 1.1)
+        lo_i, hi_i = a, b
         wk, sk = w[i], sv[i]
         for _ in range(3):  # zoom in twice on 21 points
             ww = np.linspace(a, b, 21)
@@ -90,14 +91,19 @@ def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 
             j = int(np.argmax(ss))
             wk, sk = ww[j], ss[j]
             a, b = ww[max(j - 1, 0)], ww[min(j + 1, 20)]
-        out.append((float(sk), float(wk)))
+        out.append((float(sk), float(wk), float(lo_i), float(hi_i)))
     if dnorm >= (1 - rel) * max(top, dnorm) and dnorm >= sv[-1] * (1 - 1e-9):
-        out.append((dnorm, math.inf))
+        out.append((dnorm, math.inf, math.inf, math.inf))
     out.sort(reverse=True)
+    # one frequency per peak: a grid maximum whose bracket holds a frequency already taken (the
+    # exact peak w_star, which is on the grid, or a higher maximum) is that peak again, found
+    # to the zoom's resolution only; a second, nearly parallel row for it makes the QP degenerate
     ws = [w_star]
-    for sk, wk in out:
-        if all(abs(wk - x) > 1e-6 * max(1.0, abs(x)) for x in ws if math.isfinite(x) and math.isfinite(wk)) \
-                and not (math.isinf(wk) and any(math.isinf(x) for x in ws)):
+    for sk, wk, lo_i, hi_i in out:
+        if math.isinf(wk):
+            if not any(math.isinf(x) for x in ws):
+                ws.append(wk)
+        elif not any(lo_i <= x <= hi_i or abs(wk - x) <= 1e-6 * max(1.0, abs(x)) for x in ws if math.isfinite(x)):
             ws.append(wk)
         if len(ws) >= kmax:
             break
