@@ -34,9 +34,12 @@ work on nonsmooth, locally Lipschitz functions (the method of HIFOO):
   BFGS point, a trust-region SQP linearizes every local peak of ``sigma_max`` within 50 %
   of the worst (found on a modal frequency grid and refined) for every plant, and the
   rightmost closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t,
-  alpha_i + h_i d <= abscissa_max`` (casadi ``conic`` with HiGHS; damped-BFGS Hessian of the
-  Lagrangian) and accepts a step only if the exact AB13DD norm decreases.  This settles
-  optima with several equal peaks, where BFGS alone stalls (:mod:`~mmtool.tuning.polish`).
+  alpha_i + h_i d <= abscissa_max`` (casadi ``conic`` with HiGHS, DAQP where HiGHS fails;
+  damped-BFGS Hessian of the Lagrangian) and accepts a step only if the exact AB13DD norm
+  decreases and the margin holds (a step that breaks the margin through the curvature of the
+  abscissa is re-solved with a second-order correction first).  This settles optima with
+  several equal peaks and an active margin, where BFGS alone stalls
+  (:mod:`~mmtool.tuning.polish`).
 
 Unbounded parameters are scaled by the magnitude of their initial value: start values of
 the right order of magnitude (e.g. a gain of 1e-4 given as 1e-4, not 0) matter.

@@ -5,18 +5,21 @@ result of :func:`~mmtool.tuning.hinfstruct.hinfstruct`), a trust-region SQP line
 local peak of ``sigma_max`` within 50 % of the worst (found on a modal frequency grid,
 :func:`_sigma_grid`, and refined, :func:`_peaks`) for every plant, and the rightmost
 closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t, alpha_i + h_i d <=
-abscissa_max`` (casadi ``conic`` with HiGHS; damped-BFGS Hessian of the Lagrangian) and
-accepts a step only if the exact AB13DD norm decreases and the margin holds.  This settles
-optima with several equal peaks, where BFGS alone stalls.  On an active margin the QP's step
-ends on the linearized margin, which the curved spectral abscissa then overshoots by
-``O(|d|^2)``; such a step is corrected (the margin rows shifted by the curvature seen at the
-trial point, Fletcher's second-order correction) rather than rejected, as rejecting it would
-shrink the trust region until the polish stops where it started.
+abscissa_max`` (casadi ``conic`` with HiGHS, DAQP where HiGHS fails; damped-BFGS Hessian of
+the Lagrangian) and accepts a step only if the exact AB13DD norm decreases and the margin
+holds.  This settles optima with several equal peaks, where BFGS alone stalls.  On an active
+margin the QP's step ends on the linearized margin, which the curved spectral abscissa then
+overshoots by ``O(|d|^2)``; such a step is corrected (the margin rows shifted by the
+curvature seen at the trial point, Fletcher's second-order correction) rather than rejected,
+as rejecting it would shrink the trust region until the polish stops where it started.
 
 References
 ----------
 P. Apkarian and D. Noll, "Nonsmooth H-infinity synthesis", IEEE Trans.
 Automatic Control 51(1), 71-86, 2006.
+D. Arnstrom, A. Bemporad and D. Axehill, "A dual active-set solver for embedded quadratic
+programming using recursive LDL^T updates", IEEE Trans. Automatic Control 67(8),
+4362-4369, 2022 (DAQP).
 R. Fletcher, "Second order corrections for non-differentiable optimization", in
 Numerical Analysis (Dundee 1981), Lecture Notes in Mathematics 912, Springer, 85-114, 1982.
 J. Nocedal and S. J. Wright, "Numerical Optimization", 2nd ed., Springer, 2006, ch. 15
@@ -111,10 +114,15 @@ def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 
 
 
 class _QP:
-    """min 0.5 d'Hd + t  s.t.  f_k + g_k d <= t,  a_i + h_i d <= amax,  |d| <= delta  (casadi + HiGHS).
+    """min 0.5 d'Hd + t  s.t.  f_k + g_k d <= t,  a_i + h_i d <= amax,  |d| <= delta  (casadi conic).
 
     Bounded by an iteration limit only (no wall-clock limit), so results do not depend on the
-    machine's load.
+    machine's load.  HiGHS's QP solver (1.13 in casadi 3.8) fails on about 4 % of these small,
+    strictly convex, boxed QPs (solve error after claiming optimality, "unbounded", cycling to
+    the iteration limit), mostly when they are degenerate or the trust region is small; such a
+    QP is solved again by DAQP (dual active set for dense strictly convex QPs, primal tolerance
+    1e-10), which solved every one of them in tests/test_structured.py.  The QP's minimizer is
+    unique, so the fallback changes nothing where HiGHS succeeds.
     """
 
     def __init__(self, n: int, m: int):
@@ -126,6 +134,11 @@ class _QP:
                                {"highs": {"output_flag": False, "log_to_console": False,
                                           "qp_iteration_limit": 2000},
                                 "error_on_fail": False})
+        self.fallback = None
+        if ca.has_conic("daqp"):
+            self.fallback = ca.conic("minimax_qp_daqp", "daqp", {"h": ca.Sparsity.dense(n + 1, n + 1),
+                                                                "a": ca.Sparsity.dense(m, n + 1)},
+                                     {"daqp": {"primal_tol": 1e-10}, "error_on_fail": False})
 
     def solve(self, Hd, rows, rhs, delta, f0):
         """Step ``d``, model value ``t`` (= f0 + tau), multipliers, success flag.
@@ -150,10 +163,14 @@ class _QP:
         uba[:len(rows)] = rhs + f0 * (rows[:, n] != 0)   # peak rows: g d - tau <= f0 - f_k
         lbx = np.concatenate([-delta * np.ones(n), [-10.0 * f0s]])
         ubx = np.concatenate([delta * np.ones(n), [10.0 * f0s]])
-        r = self.solver(h=H, g=g, a=A, lba=np.full(m, -1e20), uba=uba, lbx=lbx, ubx=ubx)
+        args = dict(h=H, g=g, a=A, lba=np.full(m, -1e20), uba=uba, lbx=lbx, ubx=ubx)
+        r = self.solver(**args)
+        ok = bool(self.solver.stats().get("success", True))
+        if not ok and self.fallback is not None:
+            r = self.fallback(**args)
+            ok = bool(self.fallback.stats().get("success", True))
         z = np.asarray(r["x"]).ravel()
         lam = np.asarray(r["lam_a"]).ravel()[:len(rows)]
-        ok = bool(self.solver.stats().get("success", True))
         return z[:n], f0 + z[n], lam, ok
 
 
@@ -162,9 +179,9 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
     """Trust-region SQP on the active peaks (epigraph form over the enriched frequency set).
 
     Each iteration linearizes every local peak of every plant within 50 % of the worst one and
-    the rightmost closed-loop eigenvalues, solves the QP (casadi conic, HiGHS) with a damped-BFGS
-    Hessian of the Lagrangian, and accepts the step if the exact worst-case norm (AB13DD)
-    decreases with the margin kept (a step that breaks the margin is first re-solved with the
+    the rightmost closed-loop eigenvalues, solves the QP (casadi conic, HiGHS or DAQP) with a
+    damped-BFGS Hessian of the Lagrangian, and accepts the step if the exact worst-case norm
+    (AB13DD) decreases with the margin kept (a step that breaks the margin is first re-solved with the
     margin rows corrected for its curvature, up to 3 times).  Returns (x, f, iterations).
     """
     n = x.size
