@@ -2,8 +2,8 @@
 
 The epigraph form of Apkarian & Noll on an adaptive frequency set: from a point (the BFGS
 result of :func:`~mmtool.tuning.hinfstruct.hinfstruct`), a trust-region SQP linearizes every
-local peak of ``sigma_max`` within 50 % of the worst (found on a modal frequency grid,
-:func:`_sigma_grid`, and refined, :func:`_peaks`) for every plant, and the rightmost
+local peak of ``sigma_max`` within 50 % of the worst (found on a frequency grid evaluated by
+:class:`mmtool.lti.freqresp.StateSpaceResponse`, and refined, :func:`_peaks`) for every plant, and the rightmost
 closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t, alpha_i + h_i d <=
 abscissa_max`` (casadi ``conic`` with HiGHS, DAQP where HiGHS fails; damped-BFGS Hessian of
 the Lagrangian) and accepts a step only if the exact AB13DD norm decreases and the margin
@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..lti.freqresp import StateSpaceResponse
 from .derivatives import eig_grads, sigma_max_grad
 from .hinfnorm import hinf_norm
 from .transform import BoundedTransform
@@ -43,38 +44,20 @@ if TYPE_CHECKING:
 __all__ = ["minimax_sqp"]
 
 
-def _sigma_grid(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: np.ndarray,
-                modal: tuple | None) -> np.ndarray:
-    """sigma_max(T(j w)) on a grid, vectorized through the modal form when it is well conditioned."""
-    if modal is not None:
-        lam, CV, VB = modal
-        R = 1.0 / (1j * w[:, None] - lam[None, :])                  # (G, n)
-        T = np.einsum("pn,gn,nm->gpm", CV, R, VB) + D[None]
-    else:
-        n = A.shape[0]
-        T = np.stack([C @ np.linalg.solve(1j * wk * np.eye(n) - A, B) + D for wk in w])
-    p, m = T.shape[1:]
-    if p == 1 or m == 1:
-        return np.sqrt(np.sum(np.abs(T.reshape(len(w), -1)) ** 2, axis=1))
-    return np.linalg.svd(T, compute_uv=False)[:, 0]
-
-
 def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 12) -> list[float]:
     """Frequencies [rad/s] of the local maxima of sigma_max(T(j w)) within ``rel`` of the largest
     (an "enriched" set of active frequencies, Apkarian & Noll 2006), the exact peak ``w_star`` first;
     ``inf`` stands for the high-frequency limit (D term)."""
     A, B, C, D = mats
-    lam, V = np.linalg.eig(A)
-    modal = None
-    if np.linalg.cond(V) < 1e8:
-        modal = (lam, C @ V, np.linalg.solve(V, B))
+    resp = StateSpaceResponse(A, B, C, D)
+    lam = resp.poles
     mag = np.abs(lam[np.abs(lam) > 0])
     lo = max(float(mag.min()) / 30 if mag.size else 1e-3, 1e-6)
     hi = max(float(mag.max()) * 30 if mag.size else 1e3, 10 * lo)
     ndec = math.log10(hi / lo)
     w = np.unique(np.concatenate([[0.0], np.logspace(math.log10(lo), math.log10(hi), int(40 * ndec) + 2),
                                   np.abs(lam.imag), [w_star] if math.isfinite(w_star) else []]))
-    sv = _sigma_grid(A, B, C, D, w, modal)
+    sv = resp.sigma_max(w)
     top = float(sv.max())
     dnorm = float(np.linalg.norm(D, 2)) if D.size else 0.0
     cand = []
@@ -90,7 +73,7 @@ def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 
         wk, sk = w[i], sv[i]
         for _ in range(3):  # zoom in twice on 21 points
             ww = np.linspace(a, b, 21)
-            ss = _sigma_grid(A, B, C, D, ww, modal)
+            ss = resp.sigma_max(ww)
             j = int(np.argmax(ss))
             wk, sk = ww[j], ss[j]
             a, b = ww[max(j - 1, 0)], ww[min(j + 1, 20)]
