@@ -698,15 +698,17 @@ def experiment_cmd(
         csv_out = json_out.with_suffix(".csv")
     if csv_out is not None:
         atomic_write_text(csv_out, table.to_csv())
+    from .architectures.paper import PAPER_NAMES
+
     done = set(out["results"])
     echo(f"{'experiment':18s} {'metric':28s} {'unified':>9s} {'lf':>9s} {'rb':>9s}   {'vs lf':>7s} {'vs rb':>7s}"
          f"   paper: unified / lf / rb")
     for r in table.rows:
         if r.experiment not in done:
             continue
-        v = [_fmt_cell(r.values.get(a), r.unit) for a in ("unified", "lf", "rb")]
-        im = [("-" if r.improvement.get(o) is None else f"{r.improvement[o]:.0f} %") for o in ("lf", "rb")]
-        pp = " / ".join(_fmt_cell(r.paper.get(a), r.unit) for a in ("unified", "lf", "rb"))
+        v = [_fmt_cell(r.values.get(a), r.unit) for a in PAPER_NAMES]
+        im = [("-" if r.improvement.get(o) is None else f"{r.improvement[o]:.0f} %") for o in PAPER_NAMES[1:]]
+        pp = " / ".join(_fmt_cell(r.paper.get(a), r.unit) for a in PAPER_NAMES)
         echo(f"{r.experiment:18s} {r.label + ' [' + r.unit + ']':28s} {v[0]:>9s} {v[1]:>9s} {v[2]:>9s}   "
              f"{im[0]:>7s} {im[1]:>7s}   {pp}")
     for arch, b in out["results"].get("bandwidth", {}).items():

@@ -257,10 +257,14 @@ def discretize(arch: str | Architecture, gains: Mapping[str, Any], rate_hz: floa
             if f_pole == 0.0:
                 continue
             if f_pole >= nyq:
+                tk = [k for k in bspec.keys if spec.gain(k).kind == "time"]
+                gsrc = f"{gains_source}: " if gains_source != "gains" else ""
+                via = (f" ({', '.join(f'{k} = {float(gains[k]):.4g} s' for k in tk)}: use "
+                       f"{' and '.join(tk)} >= {1.0 / (math.pi * rate):.3g} s or ") if tk else " (use "
                 raise OptionError(
-                    f"{source} {rate:g} Hz: the {law} filter pole of block {bspec.name!r} at {f_pole:.4g} Hz "
-                    f"lies at or above the Nyquist frequency {nyq:g} Hz and cannot be represented; "
-                    f"use {source} > {2 * f_pole:.4g} Hz (better >= {10 * f_pole:.4g} Hz)")
+                    f"{gsrc}{source} {rate:g} Hz: the {law} filter pole of block {bspec.name!r} at {f_pole:.4g} Hz "
+                    f"lies at or above the Nyquist frequency {nyq:g} Hz and cannot be represented{via}"
+                    f"{source} > {2 * f_pole:.4g} Hz, better >= {10 * f_pole:.4g} Hz)")
             if f_pole > nyq / 5.0:
                 warp = math.tan(math.pi * f_pole / rate) / (math.pi * f_pole / rate) - 1.0
                 warnings.append(f"{bspec.name}: the {law} filter pole {f_pole:.4g} Hz is above a fifth of the "

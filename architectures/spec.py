@@ -314,7 +314,7 @@ class Architecture:
                                       f"1/{key}); use inf (JSON null) to switch that path off")
             elif g.kind == "time":
                 if not (math.isfinite(v) and v > 0.0):
-                    raise OptionError(f"{source}: {self.name} gain {key!r} must be a time constant > 0 s "
+                    raise OptionError(f"{source}: {self.name} gain {key!r} must be a finite time constant > 0 s "
                                       f"(a proper filter), got {v!r}; with a zero derivative gain any "
                                       f"positive value, e.g. 0.01, gives the same controller")
             elif not math.isfinite(v):

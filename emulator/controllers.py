@@ -93,7 +93,7 @@ class ArchitectureController:
         self.gains = spec.check_gains(gains)
         self.dt = _check_dt(dt)
         self.discrete: DiscreteController = discretize(spec, self.gains, 1.0 / self.dt,
-                                                       source="controller rate")
+                                                       source="emulator controller rate")
         self._rt = self.discrete.runtime()
         self.F_des = Reference(F_des, "F_des")
         self.xp_des = Reference(xp_des, "xp_des")

@@ -129,7 +129,7 @@ def test_lf_without_derivative_still_needs_a_positive_filter_constant():
     g = {"c_F": 1000.0, "k_p": 2.0, "k_d": 0.0, "T_filter": 0.0}
     for call in (lambda: get("lf").matrices(g), lambda: discretize("lf", g, 1000.0),
                  lambda: make_controller("lf", g, dt=DT)):
-        with pytest.raises(OptionError, match=r"'T_filter' must be a time constant > 0 s .* e\.g\. 0\.01"):
+        with pytest.raises(OptionError, match=r"'T_filter' must be a finite time constant > 0 s .* e\.g\. 0\.01"):
             call()
 
 
@@ -196,3 +196,11 @@ def test_a_copied_controller_carries_its_state_and_runs_apart():
     a = [ctrl(k * DT, m[k]) for k in range(20, 50)]
     assert [twin(k * DT, m[k]) for k in range(20, 50)] == a
     assert [pickled(k * DT, m[k]) for k in range(20, 50)] == a
+
+
+def test_a_filter_the_emulator_cannot_sample_is_refused_naming_the_gain():
+    """A PDT1 pole above the emulator's Nyquist frequency: refused, naming T_filter and its bound."""
+    g = {"c_F": 1000.0, "k_p": 2.0, "k_d": 0.2, "T_filter": 3e-4}
+    with pytest.raises(OptionError, match=r"emulator controller rate 1000 Hz: .* 530.5 Hz .* "
+                                          r"\(T_filter = 0.0003 s: use T_filter >= 0.000318 s"):
+        make_controller("lf", g, dt=DT)

@@ -322,7 +322,7 @@ def test_controller_errors():
         make_controller("pid", {}, dt=DT)
     with pytest.raises(OptionError, match="'c_F' = 0 is not allowed"):
         make_controller("rb", {"c_F": 0.0}, dt=DT)
-    with pytest.raises(OptionError, match="'T_filter' must be a time constant > 0 s"):
+    with pytest.raises(OptionError, match="'T_filter' must be a finite time constant > 0 s"):
         make_controller("lf", {"c_F": 1.0, "k_p": 1.0, "k_d": 0.1, "T_filter": 0.0}, dt=DT)
     ctrl = make_controller("rb", {"c_F": math.inf}, dt=DT)
     from mmtool.emulator.plant import Measurement

@@ -176,7 +176,7 @@ def test_export_sampled_loop_matches_the_continuous_loop():
 def test_export_refuses_a_filter_pole_above_nyquist_and_warns_near_it():
     g = {"c_F": 900.0, "k_p": 1.2, "k_d": 14.7, "T_filter": 0.001}  # pole 159 Hz
     with pytest.raises(OptionError, match=r"--export-rate 200 Hz: the PDT1 filter pole .* 159.2 Hz .* "
-                                          r"use --export-rate > 318.3 Hz"):
+                                          r"use T_filter >= 0.00159 s or --export-rate > 318.3 Hz"):
         discretize("lf", g, 200.0)
     dc = discretize("lf", g, 1000.0)
     assert any("warps it by" in w for w in dc.warnings)
