@@ -25,6 +25,7 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
+    rich_markup_mode=None,  # help texts hold units like [s], [m/s]: plain text, not rich markup
 )
 
 
@@ -189,6 +190,7 @@ class _IdentifyGroup(_TyperGroup):
 
 identify_app = typer.Typer(
     cls=_IdentifyGroup, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    rich_markup_mode=None,
     help="Identify surrogate models: `mmtool identify lowpass2|flexure|stiffness FILE ...`, or every "
          "dataset of a manifest: `mmtool identify MANIFEST.toml [--json PLANT.json] [--jobs N] "
          "[--report-json RESULTS.json] [--ignore-expect]` (a failed expect check of the manifest: exit status 1).")

@@ -71,3 +71,9 @@ def test_chirp_missing_folder(tmp_path):
 def test_chirp_bad_suffix(tmp_path):
     r = runner.invoke(app, ["chirp", str(tmp_path / "s.txt"), *BASE])
     assert r.exit_code == 1 and "name the output .csv or .csv.gz" in r.output
+
+
+def test_help_keeps_the_units_in_brackets():
+    """Units such as [s] and [Hz] are plain text, not rich markup that would swallow them."""
+    out = runner.invoke(app, ["chirp", "--help"]).output
+    assert "Sweep duration [s]" in out and "Start frequency [Hz]" in out
