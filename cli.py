@@ -193,7 +193,7 @@ identify_app = typer.Typer(
     rich_markup_mode=None,
     help="Identify surrogate models: `mmtool identify lowpass2|flexure|stiffness FILE ...`, or every "
          "dataset of a manifest: `mmtool identify MANIFEST.toml [--json PLANT.json] [--jobs N] "
-         "[--report-json RESULTS.json] [--ignore-expect]` (a failed expect check of the manifest: exit status 1).")
+         "[--report-json RESULTS.json] [--ignore-expect] [--quiet]` (a failed expect check of the manifest: exit status 1).")
 app.add_typer(identify_app, name="identify")
 
 _TIME_HELP = "Time column [s] (or give --rate)."
@@ -421,6 +421,7 @@ def identify_manifest_cmd(
                                                help="Write every per-dataset result, the groups and checks here."),
     ignore_expect: bool = typer.Option(False, "--ignore-expect",
                                        help="Exit 0 even if expect checks of the manifest fail (they are still listed)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Identify every dataset of MANIFEST.toml and aggregate the plant (mean +- std over positions).
 
@@ -430,7 +431,7 @@ def identify_manifest_cmd(
     from .errors import DataError, PlantError
     from .sysid.manifest import identify_manifest
 
-    with progress_renderer() as cb:
+    with progress_renderer(True if quiet else None) as cb:
         res = identify_manifest(manifest, jobs=jobs, progress=cb)
     _render_manifest(res)
     if json_out is not None:

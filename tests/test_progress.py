@@ -102,3 +102,13 @@ def test_cli_tune_shows_finished_bars_and_quiet_shows_none(plant_file):
     assert all(done == total for done, total in bars.values()), bars
     res = runner.invoke(app, args + ["--quiet"])
     assert res.exit_code == 0 and res.stderr == ""
+
+
+def test_identify_manifest_takes_quiet_like_every_command(tmp_path):
+    """``-q`` works on ``identify MANIFEST`` too (it used to be a usage error there)."""
+    from pathlib import Path
+
+    manifest = Path(__file__).resolve().parents[1] / "data" / "default" / "manifest.toml"
+    res = runner.invoke(app, ["identify", str(manifest), "--json", str(tmp_path / "p.json"), "-q"])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == "" and (tmp_path / "p.json").is_file()
