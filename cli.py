@@ -102,21 +102,27 @@ def progress_renderer(quiet: Optional[bool] = None) -> Iterator[Optional[Callabl
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     console = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console, transient=False) as bar:
-        tasks: dict[str, Any] = {}   # one bar per stage label (progress.py: the protocol)
-        last: dict[str, int] = {}
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TimeElapsedColumn(), console=console, transient=False)
+    tasks: dict[str, Any] = {}   # one bar per stage label (progress.py: the protocol)
+    last: dict[str, int] = {}
 
-        def callback(stage: str, done: int, total: Optional[int]) -> None:
-            task = tasks.get(stage)
-            if task is None:
-                task = tasks[stage] = bar.add_task(stage, total=total)
-            elif done < last[stage]:  # the stage runs again (the next hinfstruct solve): start over
-                bar.reset(task, total=total)
-            last[stage] = done
-            bar.update(task, completed=done, total=total)
+    def callback(stage: str, done: int, total: Optional[int]) -> None:
+        if not tasks:  # the display starts with the first stage: no empty line for work without progress
+            bar.start()
+        task = tasks.get(stage)
+        if task is None:
+            task = tasks[stage] = bar.add_task(stage, total=total)
+        elif done < last[stage]:  # the stage runs again (the next hinfstruct solve): start over
+            bar.reset(task, total=total)
+        last[stage] = done
+        bar.update(task, completed=done, total=total)
 
+    try:
         yield callback
+    finally:
+        if tasks:
+            bar.stop()
 
 
 def echo(text: str = "") -> None:

@@ -112,3 +112,11 @@ def test_identify_manifest_takes_quiet_like_every_command(tmp_path):
     res = runner.invoke(app, ["identify", str(manifest), "--json", str(tmp_path / "p.json"), "-q"])
     assert res.exit_code == 0, res.output
     assert res.stderr == "" and (tmp_path / "p.json").is_file()
+
+
+def test_an_error_before_any_progress_is_exactly_one_stderr_line(plant_file):
+    """No progress display is started for work that reports none (it left an empty line on a
+    non-terminal stderr before the error line)."""
+    res = runner.invoke(app, ["tune", str(plant_file), "--arch", "rb", "--method", "manual"])
+    assert res.exit_code == 2
+    assert res.stderr.startswith("mmtool: error: --method manual") and res.stderr.count("\n") == 1, repr(res.stderr)
