@@ -44,9 +44,8 @@ from .architectures.paper import PAPER_NAMES
 from .errors import OptionError, PlantError
 from .progress import Progress, report
 
-__all__ = ["RunResult", "run_pipeline", "OUTPUT_FILES", "ARCHS"]
+__all__ = ["RunResult", "run_pipeline", "OUTPUT_FILES"]
 
-ARCHS = PAPER_NAMES
 OUTPUT_FILES = ("plant.json", "identify.json", "tune_unified.json", "tune_lf.json", "tune_rb.json",
                 "experiments.json", "comparison.csv", "report.pdf")
 
@@ -199,7 +198,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     opts = dict(starts=n_starts, warm_starts=1 if quick else 3, rel_tol=0.25 if quick else 0.01, seed=seed)
     tunes: dict[str, dict[str, Any]] = {}
     tune_docs = []
-    for arch in ARCHS:
+    for arch in PAPER_NAMES:
         method = lf_method if arch == "lf" else "hinf"
         per = {}
         for a in tune_axes:
@@ -225,7 +224,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     if kinds:
         t0 = time.perf_counter()
         plants = {a: plant.axis(a) for a in plant.axes}
-        gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in ARCHS}
+        gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in PAPER_NAMES}
         n_runs = runs if runs is not None else (1 if quick else None)
         res = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=n_runs, seed=seed, quick=quick,
                               config=DEFAULT_CONFIG, progress=progress)
@@ -233,7 +232,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         write_experiments(wrote("experiments.json"),
                           experiment="all" if set(kinds) == set(EXPERIMENTS) else ",".join(kinds),
                           plant=files["plant.json"], axis=axis, seed=seed, runs=n_runs, quick=quick,
-                          config=DEFAULT_CONFIG, gains_files=[files[f"tune_{a}.json"] for a in ARCHS],
+                          config=DEFAULT_CONFIG, gains_files=[files[f"tune_{a}.json"] for a in PAPER_NAMES],
                           results=res["results"], table=table)
         exp_doc = read_experiments(files["experiments.json"])
         atomic_write_text(wrote("comparison.csv"), table.to_csv())
@@ -246,7 +245,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     # ---- report
     t0 = time.perf_counter()
     sources = {"manifest": str(manifest), "plant": files["plant.json"], "identify": files["identify.json"],
-               "tunes": [files[f"tune_{a}.json"] for a in ARCHS]}
+               "tunes": [files[f"tune_{a}.json"] for a in PAPER_NAMES]}
     if exp_doc is not None:
         sources["experiments"] = files["experiments.json"]
     setup = ident.manifest.setup.get("name") or Path(manifest).parent.name
@@ -255,6 +254,6 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                        progress=progress)
     seconds["report"] = time.perf_counter() - t0
     return RunResult(out_dir=str(out), files=files, seconds=seconds,
-                     bandwidth_hz={a: float(tunes[a][axis]["bandwidth_hz"] or float("nan")) for a in ARCHS},
+                     bandwidth_hz={a: float(tunes[a][axis]["bandwidth_hz"] or float("nan")) for a in PAPER_NAMES},
                      experiment_cutoff_hz=cutoffs, checks_failed=len(ident.failed_checks), pages=rep.pages,
                      notes=tuple(notes))

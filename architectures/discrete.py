@@ -102,16 +102,6 @@ class DiscreteController:
     warnings: tuple[str, ...]
     method: str = "tustin"
 
-    @property
-    def dt(self) -> float:
-        """Sample period [s]."""
-        return 1.0 / self.rate_hz
-
-    @property
-    def commands(self) -> tuple[str, ...]:
-        """The commands driven (order of :data:`~mmtool.architectures.spec.COMMANDS`)."""
-        return tuple(c for c in COMMANDS if any(b.output == c for b in self.blocks))
-
     def runtime(self) -> "DiscreteRuntime":
         """A fresh runtime (at rest) executing these difference equations."""
         return DiscreteRuntime(self)

@@ -12,7 +12,7 @@ from ..errors import OptionError
 from .paper import PAPER_ARCHITECTURES
 from .spec import Architecture
 
-__all__ = ["register", "unregister", "get", "names", "check_arch", "check_gains"]
+__all__ = ["register", "unregister", "get", "names", "check_gains"]
 
 _REGISTRY: dict[str, Architecture] = {a.name: a for a in PAPER_ARCHITECTURES}
 
@@ -52,11 +52,6 @@ def get(arch: str | Architecture, *, source: str = "--arch") -> Architecture:
     if not isinstance(arch, str) or arch not in _REGISTRY:
         raise OptionError(f"{source}: architecture {arch!r} unknown; use one of {', '.join(_REGISTRY)}")
     return _REGISTRY[arch]
-
-
-def check_arch(arch: str | Architecture, *, source: str = "--arch") -> str:
-    """Validate an architecture name; returns the name."""
-    return get(arch, source=source).name
 
 
 def check_gains(arch: str | Architecture, gains: Any, *, source: str = "gains") -> dict[str, float]:

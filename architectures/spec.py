@@ -261,11 +261,6 @@ class Architecture:
         return tuple(c for c in COMMANDS if any(b.output == c for b in self.blocks))
 
     @property
-    def uses_macro(self) -> bool:
-        """True if some block drives the macro (``u_M``)."""
-        return "u_M" in self.commands
-
-    @property
     def uses_micro(self) -> bool:
         """True if some block drives the micro's active side (``u_a``); otherwise it is held."""
         return "u_a" in self.commands
@@ -396,11 +391,3 @@ class Architecture:
             n = blk.n_states
             out.append((spec, (A.reshape(n, n), B.reshape(n, 1), C.reshape(1, n), D.reshape(1, 1))))
         return out
-
-    def to_dict(self) -> dict[str, Any]:
-        """The specification as JSON-ready data (for documentation and export files)."""
-        return {"name": self.name, "title": self.title, "description": self.description,
-                "gains": {g.name: {"unit": g.unit, "kind": g.kind} for g in self.gains},
-                "blocks": {b.name: {"law": self.law(b), "input": b.input, "output": b.output,
-                                    "gains": list(b.keys)} for b in self.blocks},
-                "measurements": list(self.measurements), "commands": list(self.commands)}

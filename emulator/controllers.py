@@ -90,9 +90,8 @@ class ArchitectureController:
                  xp_des=0.0):
         spec = get(arch, source="architecture")
         self.arch = spec.name
-        self.gains = spec.check_gains(gains)
         self.dt = _check_dt(dt)
-        self.discrete: DiscreteController = discretize(spec, self.gains, 1.0 / self.dt,
+        self.discrete: DiscreteController = discretize(spec, gains, 1.0 / self.dt,
                                                        source="emulator controller rate")
         self._rt = self.discrete.runtime()
         self.F_des = Reference(F_des, "F_des")
