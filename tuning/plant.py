@@ -158,11 +158,11 @@ def physical_plant(axis: AxisPlant, *, macro: bool = True, micro: bool = True) -
         C[o["v_a"], ix["v_a"]] = 1.0
         D[o["u_a"], PLANT_INPUTS.index("u_a")] = 1.0
     C[o["xp"], ip] = 1.0
-    C[o["e_F"]] = -C[o["F"]]
-    D[o["e_F"], PLANT_INPUTS.index("F_des")] = 1.0
-    C[o["x_err"], ip] = -1.0
-    D[o["x_err"], PLANT_INPUTS.index("xp_des")] = 1.0
-    return PhysicalPlant(A=A, B=B, C=C, D=D, states=tuple(names), macro=macro, micro=micro)
+    pp = PhysicalPlant(A=A, B=B, C=C, D=D, states=tuple(names), macro=macro, micro=micro)
+    # the error outputs are the architectures' measured signals (one definition of their signs)
+    for out, signal in (("e_F", "e_F"), ("x_err", "xp_des - xp")):
+        C[o[out]], D[o[out]] = (M[0] for M in pp.signal_rows([signal]))
+    return pp
 
 
 def plant_variants(axis: AxisPlant) -> list[tuple[str, AxisPlant]]:
