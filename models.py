@@ -8,6 +8,8 @@ in names ending ``_hz`` (and in the JSON keys ``fc_hz`` of the interface contrac
 - :class:`Flexure` -- passive side ``(c s + k) / (m s^2 + c s + k + k_env)``,
   active -> passive relative position.
 - :class:`Environment` -- contact stiffness, ``F = k_env * x``.
+- :class:`RobotInterface` -- how the robot takes the controller's macro command: a new
+  command every ``period_s``, applied ``delay_s`` later (``docs/models.md`` section 9).
 - :class:`AxisPlant` -- one axis: macro, micro active side, flexure, environment,
   range of motion and velocity limit, plus optional per-position / per-variant models.
 - :class:`Plant` -- the axes of a setup; reads and writes the plant JSON of the contract.
@@ -27,6 +29,8 @@ __all__ = [
     "LowPass2",
     "Flexure",
     "Environment",
+    "RobotInterface",
+    "IDEAL_INTERFACE",
     "AxisPlant",
     "Plant",
     "PAPER_TABLE",
@@ -214,6 +218,77 @@ class Environment:
 
 
 @dataclass(frozen=True)
+class RobotInterface:
+    """How the robot takes the controller's velocity command (``docs/models.md`` section 9).
+
+    The robot samples the controller's latest macro command every ``period_s`` seconds,
+    holds it, and applies it ``delay_s`` seconds later.  The micro takes its command at
+    every controller sample.
+
+    Parameters
+    ----------
+    period_s : float or None
+        Command period of the robot interface [s], > 0 (e.g. 0.008 for a 125 Hz streaming
+        interface); ``None``: the robot takes every controller sample.
+    delay_s : float
+        Latency between the robot sampling a command and applying it [s], >= 0.
+    """
+
+    period_s: float | None = None
+    delay_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        p = self.period_s
+        if p is not None and (isinstance(p, bool) or not isinstance(p, (int, float))
+                              or not math.isfinite(p) or p <= 0):
+            raise PlantError(f"robot.period_s: must be a positive period in s (or null: every controller "
+                             f"sample), got {p!r}; e.g. 0.008 for a 125 Hz interface")
+        d = self.delay_s
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d < 0:
+            raise PlantError(f"robot.delay_s: must be a latency >= 0 s, got {d!r}; e.g. 0.004")
+
+    def period(self, controller_period: float) -> float:
+        """The robot's command period [s]: ``period_s``, or the controller's when ``None``."""
+        return float(controller_period) if self.period_s is None else float(self.period_s)
+
+    def macro_delay(self, controller_period: float) -> float:
+        """Equivalent delay of the macro command path [s]: the latency plus half the robot's
+        hold period (the zero-order hold's mean delay; ``docs/models.md`` section 9)."""
+        return float(self.delay_s) + 0.5 * self.period(controller_period)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"period_s": self.period_s, "delay_s": self.delay_s}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "robot") -> "RobotInterface":
+        """Read ``{"period_s": S or null, "delay_s": S}``; errors name ``where``."""
+        if not isinstance(d, Mapping):
+            raise PlantError(f"{where}: expected an object {{\"period_s\": S or null, \"delay_s\": S}}, "
+                             f"got {type(d).__name__}; fix the plant description")
+        unknown = [k for k in d if k not in ("period_s", "delay_s")]
+        if unknown:
+            raise PlantError(f"{where}: unknown key {unknown[0]!r} (allowed: period_s, delay_s); "
+                             f"fix the plant description")
+        if "period_s" not in d:
+            raise PlantError(f"{where}: missing key 'period_s' (a period in s, or null for every "
+                             f"controller sample); add it to the plant description")
+        period = d["period_s"]
+        if period is not None:
+            period = _number(d, "period_s", where, positive=True, unit="s")
+        delay = _number(d, "delay_s", where, nonnegative=True, unit="s")
+        return cls(period_s=period, delay_s=delay)
+
+    def describe(self) -> str:
+        """One line for the output, e.g. ``"robot interface: 8 ms period, 2 ms latency"``."""
+        per = "every controller sample" if self.period_s is None else f"{self.period_s * 1e3:g} ms period"
+        return f"robot interface: {per}, {self.delay_s * 1e3:g} ms latency"
+
+
+#: The interface assumed when a plant declares none: every controller sample, no latency.
+IDEAL_INTERFACE = RobotInterface(period_s=None, delay_s=0.0)
+
+
+@dataclass(frozen=True)
 class AxisPlant:
     """One axis of the macro-micro manipulator.
 
@@ -237,6 +312,9 @@ class AxisPlant:
         Named flexure variants (``"low"``, ``"high"`` stiffness), may be empty.
     extra : mapping
         Further JSON keys of this axis, kept verbatim (positions, std, stiffness map...).
+    robot : RobotInterface or None
+        The robot's command interface; ``None``: not declared (every controller sample, no
+        latency; :attr:`interface` gives that, and the outputs say so).
     """
 
     macro: LowPass2
@@ -248,6 +326,7 @@ class AxisPlant:
     macro_variants: tuple[LowPass2, ...] = ()
     flexure_variants: Mapping[str, Flexure] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
+    robot: RobotInterface | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rom_m) and self.rom_m > 0):
@@ -258,6 +337,17 @@ class AxisPlant:
     @property
     def k_env(self) -> float:
         return self.env.k_env
+
+    @property
+    def interface(self) -> RobotInterface:
+        """The robot interface: the declared one, or :data:`IDEAL_INTERFACE`."""
+        return IDEAL_INTERFACE if self.robot is None else self.robot
+
+    def with_robot(self, period_s: float | None = ..., delay_s: float | None = None) -> "AxisPlant":
+        """A copy with the robot interface overridden (``...``/``None``: keep that value)."""
+        cur = self.interface
+        return replace(self, robot=RobotInterface(period_s=cur.period_s if period_s is ... else period_s,
+                                                  delay_s=cur.delay_s if delay_s is None else delay_s))
 
     def with_flexure(self, variant: str) -> "AxisPlant":
         """A copy whose nominal flexure is the named variant."""
@@ -287,6 +377,8 @@ class AxisPlant:
             d["macro_variants"] = [m.to_dict() for m in self.macro_variants]
         if self.flexure_variants:
             d["flexure_variants"] = {k: f.to_dict() for k, f in self.flexure_variants.items()}
+        if self.robot is not None:
+            d["robot"] = self.robot.to_dict()
         return d
 
     @classmethod
@@ -298,7 +390,7 @@ class AxisPlant:
                 raise PlantError(f"{where}: missing key {key!r} (have: {', '.join(map(str, d)) or 'none'}); "
                                  f"add it to the plant description")
         known = {"macro", "micro_active", "flexure", "env", "rom_m", "v_max",
-                 "macro_variants", "flexure_variants"}
+                 "macro_variants", "flexure_variants", "robot"}
         variants = d.get("macro_variants", [])
         if not isinstance(variants, list):
             raise PlantError(f"{where}.macro_variants: expected a list of {{K, zeta, fc_hz}}, "
@@ -319,6 +411,7 @@ class AxisPlant:
             flexure_variants={str(k): Flexure.from_dict(v, f"{where}.flexure_variants.{k}")
                               for k, v in fvars.items()},
             extra={k: v for k, v in d.items() if k not in known},
+            robot=RobotInterface.from_dict(d["robot"], f"{where}.robot") if "robot" in d else None,
         )
 
 
@@ -335,6 +428,10 @@ class Plant:
             raise PlantError(f"axis {name!r} not in the plant (have: {', '.join(self.axes) or 'none'}); "
                              f"use --axis with one of those")
         return self.axes[name]
+
+    def with_robot(self, period_s: float | None = ..., delay_s: float | None = None) -> "Plant":
+        """A copy whose every axis has its robot interface overridden (:meth:`AxisPlant.with_robot`)."""
+        return replace(self, axes={k: a.with_robot(period_s, delay_s) for k, a in self.axes.items()})
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = dict(self.meta)

@@ -217,9 +217,10 @@ class EmulatorConfig:
         n = value / self.h
         r = int(round(n))
         if abs(n - r) > 1e-6 * max(1.0, abs(n)):
+            near = max(r, 1 if name == "robot_period" else 0) * self.h
             raise OptionError(f"emulator option {name}: {value:g} s is not a multiple of the "
-                              f"integration step dt/substeps = {self.h:g} s; choose a multiple "
-                              f"or raise substeps")
+                              f"integration step dt/substeps = {self.h:g} s; the nearest value the "
+                              f"emulator can represent is {near:.6g} s (or raise substeps)")
         return r
 
     @property
