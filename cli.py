@@ -504,6 +504,34 @@ def emulate_identification_cmd(
 
 # ---- tuning --------------------------------------------------------------------------
 
+ROBOT_SOURCE = "--robot-period/--robot-delay"
+
+
+def _check_robot_options(robot_period: Optional[float], robot_delay: Optional[float]) -> None:
+    import math
+
+    from .errors import OptionError
+
+    for name, v, lo in (("--robot-period", robot_period, "> 0"), ("--robot-delay", robot_delay, ">= 0")):
+        if v is not None and not (math.isfinite(v) and (v > 0 if lo == "> 0" else v >= 0)):
+            raise OptionError(f"{name} {v:g}: must be a finite time {lo} s, e.g. "
+                              f"{'0.008 (a 125 Hz interface)' if name == '--robot-period' else '0.004'}")
+
+
+def _robot_override(plant, robot_period: Optional[float], robot_delay: Optional[float]):
+    """``plant`` with every axis's robot interface overridden by the options (unchanged without them)."""
+    _check_robot_options(robot_period, robot_delay)
+    if robot_period is None and robot_delay is None:
+        return plant
+    return plant.with_robot(... if robot_period is None else robot_period, robot_delay)
+
+
+def _robot_options():
+    return (typer.Option(None, "--robot-period", metavar="S", help="Robot command period [s] (default: the "
+                         "plant's robot interface; none declared: every controller sample)."),
+            typer.Option(None, "--robot-delay", metavar="S", help="Robot command latency [s] (default: the "
+                         "plant's robot interface; none declared: 0)."))
+
 @app.command("tune")
 @handled
 def tune_cmd(
@@ -527,6 +555,11 @@ def tune_cmd(
     starts: int = typer.Option(8, "--starts", help="Multistart size of the H-infinity solves."),
     tol: float = typer.Option(0.01, "--tol", help="Relative width at which the w_co,F bisection stops."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random starts."),
+    robot_period: Optional[float] = _robot_options()[0],
+    robot_delay: Optional[float] = _robot_options()[1],
+    min_delay_margin: Optional[float] = typer.Option(None, "--min-delay-margin", metavar="S",
+                                                     help="Delay margin every loop must keep on the sampled "
+                                                          "loop [s] (default: one robot period)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
@@ -549,7 +582,11 @@ def tune_cmd(
         raise OptionError(f"--starts: need at least 1 start, got {starts}")
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
+    if min_delay_margin is not None and not (math.isfinite(min_delay_margin) and min_delay_margin >= 0):
+        raise OptionError(f"--min-delay-margin {min_delay_margin:g}: must be a delay >= 0 s, e.g. 0.008")
     plant = load_plant(plant_file)
+    overridden = robot_period is not None or robot_delay is not None
+    plant = _robot_override(plant, robot_period, robot_delay)
     axes = list(plant.axes) if axis == "all" else [axis]
     for a in axes:
         plant.axis(a)
@@ -559,7 +596,9 @@ def tune_cmd(
             results[a] = tune(plant, arch=arch, axis=a, method=method, scaling=scaling,
                               physical_signs=physical_signs, abscissa=abscissa, robust=robust,
                               wco_x_hz=wco_x_hz, export_rate_hz=export_rate, starts=starts,
-                              rel_tol=tol, seed=seed, K_hf_F=k_hf_f, progress=progress)
+                              rel_tol=tol, seed=seed, K_hf_F=k_hf_f, min_delay_margin=min_delay_margin,
+                              robot=plant.axis(a).robot if overridden else None, robot_source=ROBOT_SOURCE,
+                              progress=progress)
     if json_out is not None:
         write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
     for a, r in results.items():
@@ -576,6 +615,14 @@ def tune_cmd(
         echo(f"  binding: {', '.join(d['binding'])}; channel norms: "
              + ", ".join(f"{k} {v:.3g}" for k, v in d["channel_norms"].items())
              + f"; F_ref = {r.weights.F_ref:g} N, F_norm = {r.weights.F_norm:g} N (scaling {r.weights.scaling})")
+        if r.margins is not None:
+            echo(f"  margins on the sampled loop ({'stable' if r.margins.stable else 'UNSTABLE'}; required "
+                 f"delay margin {(r.min_delay_margin or 0) * 1e3:g} ms"
+                 + ("" if r.min_delay_margin is not None else ": none, tuned without the interface") + "):")
+            for loop, m in r.margins.loops.items():
+                echo(f"    {loop:5s}: gain {m.gain_db:.3g} dB, phase {m.phase_deg:.3g} deg, delay "
+                     f"{m.delay_s * 1e3:.3g} ms, disk alpha {m.disk_alpha:.3g} "
+                     f"(+-{m.disk_gain_db:.3g} dB, +-{m.disk_phase_deg:.3g} deg)")
         for note in r.notes:
             echo(f"  note: {note}")
         if r.robust:
@@ -662,9 +709,8 @@ def experiment_cmd(
     runs: Optional[int] = typer.Option(None, "--runs", help="Repetitions of every experiment (default: the "
                                        "paper's: collision 10, trajectory 5, peg-in-hole 10, bandwidth 3)."),
     quick: bool = typer.Option(False, "--quick", help="Shortened runs (smoke test, not the paper's settings)."),
-    robot_period: Optional[float] = typer.Option(None, "--robot-period", metavar="S",
-                                                 help="Robot command period [s] (default: every 1 ms sample)."),
-    robot_delay: float = typer.Option(0.0, "--robot-delay", metavar="S", help="Robot command latency [s]."),
+    robot_period: Optional[float] = _robot_options()[0],
+    robot_delay: Optional[float] = _robot_options()[1],
     macro_v_max: Optional[float] = typer.Option(None, "--macro-v-max", metavar="M_PER_S",
                                                 help="Clip the robot's velocity command [m/s] (default: none)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
@@ -685,9 +731,9 @@ def experiment_cmd(
     if seed < 0:
         raise OptionError(f"--seed {seed}: must be >= 0")
     kinds = EXPERIMENTS if kind == "all" else (kind,)
-    config = replace(DEFAULT_CONFIG, robot_period=robot_period, robot_delay=robot_delay,
+    config = replace(DEFAULT_CONFIG,
                      macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max)
-    plant = load_plant(plant_file)
+    plant = _robot_override(load_plant(plant_file), robot_period, robot_delay)
     if axis not in plant.axes:
         raise OptionError(f"--axis {axis!r}: not in {plant_file} (have: {', '.join(plant.axes)})")
     plants = {a: plant.axis(a) for a in plant.axes}
@@ -775,14 +821,18 @@ def run_cmd(
     no_experiments: bool = typer.Option(False, "--no-experiments", help="Identify, tune and report only."),
     runs: Optional[int] = typer.Option(None, "--runs", help="Repetitions of every experiment (default: the paper's)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the tuner's starts and the experiments' noise."),
+    robot_period: Optional[float] = _robot_options()[0],
+    robot_delay: Optional[float] = _robot_options()[1],
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Identify -> tune (unified, lf, rb) -> experiments -> report, in one command."""
     from .pipeline import run_pipeline
 
+    _check_robot_options(robot_period, robot_delay)
     with progress_renderer(True if quiet else None) as progress:
         r = run_pipeline(manifest, out, quick=quick, jobs=jobs, axis=axis, seed=seed, lf_method=lf_method,
-                         experiments=() if no_experiments else None, runs=runs, progress=progress)
+                         experiments=() if no_experiments else None, runs=runs, robot_period=robot_period,
+                         robot_delay=robot_delay, progress=progress)
     bw = ", ".join(f"{a} {v:.3g} Hz" for a, v in r.bandwidth_hz.items())
     echo(f"tuned bandwidth (axis {axis}, linear model): {bw}")
     if r.experiment_cutoff_hz:

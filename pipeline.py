@@ -92,7 +92,8 @@ class RunResult:
 def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, quick: bool = False,
                  jobs: int = 1, axis: str = "x", seed: int = 0, lf_method: str = "manual",
                  experiments: Sequence[str] | None = None, runs: int | None = None,
-                 starts: int | None = None, progress: Progress | None = None) -> RunResult:
+                 starts: int | None = None, robot_period: float | None = None, robot_delay: float | None = None,
+                 progress: Progress | None = None) -> RunResult:
     """Identify every dataset of ``manifest``, tune the three architectures, run the experiments
     on the emulator and write the report, all into ``out_dir``.
 
@@ -119,6 +120,9 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         Repetitions of every experiment (default: the paper's; quick: 1).
     starts : int, optional
         Multistart size of the H-infinity solves (default 8; quick: 1).
+    robot_period, robot_delay : float, optional
+        Override the identified plant's robot interface on every axis [s] (plant.json then
+        carries the override); default: the plant's (docs/models.md section 9).
     progress : callable, optional
         ``progress(stage, done, total)`` of every stage.
 
@@ -177,6 +181,16 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     plant = ident.plant
     if axis not in plant.axes:
         raise OptionError(f"--axis {axis!r}: the identified plant has no such axis (have: {', '.join(plant.axes)})")
+    if robot_period is not None or robot_delay is not None:
+        plant = plant.with_robot(... if robot_period is None else robot_period, robot_delay)
+        notes.append("robot interface overridden by --robot-period/--robot-delay on every axis (plant.json "
+                     "carries it)")
+    for a in plant.axes:
+        ax_p = plant.axis(a)
+        if ax_p.robot is None:
+            notes.append(f"axis {a}: the plant declares no robot interface: every controller sample, no latency")
+        else:
+            notes.append(f"axis {a}: {ax_p.robot.describe()}")
     save_plant(wrote("plant.json"), plant)
     write_identify_results(wrote("identify.json"), ident)
     ident_d = read_identify_results(files["identify.json"])  # the report sees what `mmtool report` would

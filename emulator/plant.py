@@ -60,14 +60,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, NamedTuple, Protocol, Sequence
 
 import numpy as np
 from scipy.linalg import expm
 
-from ..errors import OptionError, UnstableError
+from ..errors import OptionError, PlantError, UnstableError
 from ..io import atomic_write_bytes
 from ..models import AxisPlant
 
@@ -146,7 +146,9 @@ class EmulatorConfig:
         (``None``: every controller sample).  Multiple of the integration step.
     robot_delay : float
         Latency from the robot taking a command to applying it [s]; multiple
-        of the integration step.
+        of the integration step.  With both at their defaults (``None``, 0) the emulator
+        takes the plant's interface (:attr:`mmtool.models.AxisPlant.robot`) when it
+        declares one; other values override it.
     noise_F, noise_xp, noise_xa, noise_xM, noise_vM, noise_va : float
         Standard deviation of white sensor noise on each measured channel
         [N, m, m, m, m/s, m/s].
@@ -440,7 +442,15 @@ class AxisEmulator:
 
     def __init__(self, plant: AxisPlant, config: EmulatorConfig | None = None):
         self.plant = plant
-        self.config = config if config is not None else EmulatorConfig()
+        cfg = config if config is not None else EmulatorConfig()
+        if cfg.robot_period is None and cfg.robot_delay == 0 and plant.robot is not None:
+            # the config's defaults mean "the plant's interface" (docs/experiments.md)
+            try:
+                cfg = replace(cfg, robot_period=plant.robot.period_s, robot_delay=plant.robot.delay_s)
+            except OptionError as e:
+                raise PlantError(f"plant robot interface {plant.robot.to_dict()}: "
+                                 f"{str(e).replace('emulator option ', '')}") from None
+        self.config = cfg
         self._R = self.config.robot_steps
         self._D = self.config.delay_steps
         self._modes: dict[tuple[bool, int], _Mode] = {}

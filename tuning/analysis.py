@@ -128,13 +128,15 @@ class LoopAnalysis:
                 **self.bandwidth.to_dict(), "peak_hz": self.peak_hz}
 
 
-def analyse(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: WeightSet) -> LoopAnalysis:
+def analyse(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: WeightSet, *,
+            lag=None) -> LoopAnalysis:
     """Exact norm per channel, stability and the ``F_des -> F`` bandwidth of a design.
 
     Independent of the optimizer: the closed loop is built from the contract gains
-    with the architecture's LTI controller (:meth:`~mmtool.architectures.spec.Architecture.matrices`).
+    with the architecture's LTI controller (:meth:`~mmtool.architectures.spec.Architecture.matrices`),
+    on the plant with the command delays ``lag`` (:class:`~mmtool.tuning.interface.CommandLag`).
     """
-    sp = synthesis_plant(axis, arch, weights)
+    sp = synthesis_plant(axis, arch, weights, lag=lag)
     Acl, Bcl, Ccl, Dcl = sp.close(*get(arch).matrices(gains))
     alpha = spectral_abscissa(Acl)
     full = hinf_norm((Acl, Bcl, Ccl, Dcl))
@@ -142,7 +144,7 @@ def analyse(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: Wei
     for i, name in enumerate(sp.z_names):
         norms[name] = hinf_norm((Acl, Bcl, Ccl[[i]], Dcl[[i]])).gamma
     binding = tuple(k for k, v in norms.items() if v >= 0.99 * full.gamma)
-    A, B, C, D = closed_loop_matrices(axis, arch, gains, outputs=["F"])
+    A, B, C, D = closed_loop_matrices(axis, arch, gains, outputs=["F"], lag=lag)
     loop_alpha = spectral_abscissa(A)
     stable = bool(alpha < 0 and loop_alpha < 0)
     if stable:
@@ -259,7 +261,7 @@ class TuneCurves:
 
 
 def tune_curves(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: WeightSet, *,
-                bandwidth_hz: float, F_step: float = PAPER_F_DES) -> TuneCurves:
+                bandwidth_hz: float, F_step: float = PAPER_F_DES, lag=None) -> TuneCurves:
     """The curves of one design (:class:`TuneCurves`), from the contract gains.
 
     Parameters
@@ -276,10 +278,12 @@ def tune_curves(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights:
         The design's -3 dB bandwidth [Hz] (:attr:`LoopAnalysis.bandwidth_hz`).
     F_step : float
         Step of ``F_des`` [N] (default the paper's 20 N).
+    lag : CommandLag, optional
+        Command delays of the robot interface (the model the design was tuned on).
     """
     micro = get(arch).uses_micro
     outs = ["F", "xp", "e_F"] + (["u_a"] if micro else [])
-    A, B, C, D = closed_loop_matrices(axis, arch, gains, outputs=outs)
+    A, B, C, D = closed_loop_matrices(axis, arch, gains, outputs=outs, lag=lag)
     f = np.logspace(math.log10(CURVE_F_RANGE_HZ[0]), math.log10(CURVE_F_RANGE_HZ[1]), CURVE_N_FREQ)
     w = 2.0 * math.pi * f
     B0, D0 = B[:, [0]], D[:, [0]]

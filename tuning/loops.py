@@ -26,7 +26,7 @@ CLOSED_LOOP_OUTPUTS = ("F", "xp", "e_F", "u_M", "u_a", "x_M", "xa")
 
 def closed_loop_matrices(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], *,
                          outputs: Sequence[str] = CLOSED_LOOP_OUTPUTS,
-                         macro: bool = True) -> tuple[np.ndarray, ...]:
+                         macro: bool = True, lag=None) -> tuple[np.ndarray, ...]:
     """Closed loop ``[F_des, xp_des] -> outputs`` of ``arch`` with ``gains`` as (A, B, C, D).
 
     Parameters
@@ -41,9 +41,11 @@ def closed_loop_matrices(axis: AxisPlant, arch: str | Architecture, gains: Mappi
         Plant outputs (:data:`mmtool.tuning.plant.PLANT_OUTPUTS`).
     macro : bool
         ``False`` holds the macro (the manual lf recipe's first step).
+    lag : CommandLag, optional
+        Command delays of the robot interface (:class:`mmtool.tuning.interface.CommandLag`).
     """
     spec = get(arch)
-    pp = physical_plant(axis, macro=macro, micro=spec.uses_micro)
+    pp = physical_plant(axis, macro=macro, micro=spec.uses_micro, lag=lag)
     ucols = [PLANT_INPUTS.index(u) for u in spec.commands]
     wcols = [PLANT_INPUTS.index("F_des"), PLANT_INPUTS.index("xp_des")]
     C2, D2 = pp.signal_rows(spec.measurements)
@@ -54,7 +56,7 @@ def closed_loop_matrices(axis: AxisPlant, arch: str | Architecture, gains: Mappi
 
 
 def closed_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], *,
-                outputs: Sequence[str] = CLOSED_LOOP_OUTPUTS, macro: bool = True):
+                outputs: Sequence[str] = CLOSED_LOOP_OUTPUTS, macro: bool = True, lag=None):
     """Closed loop as a :class:`control.StateSpace`: inputs ``F_des`` [N], ``xp_des`` [m].
 
     Outputs (default) ``F`` [N], ``xp`` [m], ``e_F`` [N], ``u_M``, ``u_a`` [m/s], ``x_M``, ``xa`` [m];
@@ -62,5 +64,5 @@ def closed_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, A
     """
     import control
 
-    A, B, C, D = closed_loop_matrices(axis, arch, gains, outputs=outputs, macro=macro)
+    A, B, C, D = closed_loop_matrices(axis, arch, gains, outputs=outputs, macro=macro, lag=lag)
     return control.ss(A, B, C, D, inputs=["F_des", "xp_des"], outputs=list(outputs))

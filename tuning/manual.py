@@ -57,7 +57,8 @@ def _first_crossing(fun, lo: float, hi: float, *, grow: float = 2.0, n_bisect: i
     return a, b
 
 
-def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None) -> tuple[dict[str, float], list[str]]:
+def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None,
+              lag=None) -> tuple[dict[str, float], list[str]]:
     """The paper's manual tuning recipe of the lf architecture.
 
     Step 1 (macro held, ``k_p = k_d = 0``): the largest force gain ``1/c_F`` whose force
@@ -65,6 +66,9 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None) -> 
     held macro's modes are uncontrollable then and left out of the stability check).
     Step 2 (macro active, ``T_filter``, ``k_d = kd_over_kp x k_p``): the largest ``k_p``
     whose force overshoot stays at or below ``step2_overshoot`` (10 %), the loop stable.
+
+    ``lag`` (:class:`~mmtool.tuning.interface.CommandLag`): the command delays of the robot
+    interface; the recipe runs on the same model as the H-infinity tuning.
 
     Returns
     -------
@@ -80,7 +84,7 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None) -> 
 
     def os1(g: float) -> float:
         gains = {"c_F": 1.0 / g, "k_p": 0.0, "k_d": 0.0, "T_filter": T}
-        A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"], macro=False)
+        A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"], macro=False, lag=lag)
         if spectral_abscissa(A) >= 0:
             return math.inf
         return step_overshoot(A, B[:, [0]], C, D[:, [0]]) - rc["step1_overshoot"]
@@ -96,7 +100,7 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None) -> 
 
     def os2(kp: float) -> float:
         gains = {"c_F": c_F, "k_p": kp, "k_d": ratio * kp, "T_filter": T}
-        A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"])
+        A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"], lag=lag)
         if spectral_abscissa(A) >= 0:
             return math.inf
         return step_overshoot(A, B[:, [0]], C, D[:, [0]]) - rc["step2_overshoot"]
@@ -107,7 +111,7 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None) -> 
                               f"{100 * rc['step2_overshoot']:g} %")
     kp, kp_hi = _first_crossing(os2, kp_lo, 1e4)
     gains = {"c_F": c_F, "k_p": kp, "k_d": ratio * kp, "T_filter": T}
-    A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"])
+    A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"], lag=lag)
     final_os = step_overshoot(A, B[:, [0]], C, D[:, [0]])
     notes = [
         f"manual lf recipe (paper, details per docs/tuning.md section 4): step 1 with the macro held "

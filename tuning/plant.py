@@ -94,7 +94,7 @@ def _lowpass_block(g: LowPass2) -> tuple[np.ndarray, np.ndarray]:
     return (np.array([[0.0, 1.0], [-w * w, -2.0 * g.zeta * w]]), np.array([0.0, g.K * w * w]))
 
 
-def physical_plant(axis: AxisPlant, *, macro: bool = True, micro: bool = True) -> PhysicalPlant:
+def physical_plant(axis: AxisPlant, *, macro: bool = True, micro: bool = True, lag=None) -> PhysicalPlant:
     """The in-contact linear plant of one axis (module docstring for the equations).
 
     Parameters
@@ -103,6 +103,10 @@ def physical_plant(axis: AxisPlant, *, macro: bool = True, micro: bool = True) -
         Macro, micro active side, flexure (m [kg], c [N s/m], k [N/m]) and k_env [N/m].
     macro, micro : bool
         ``False`` holds that manipulator (its position stays 0 and its states are dropped).
+    lag : CommandLag, optional
+        Delays of the commands (:class:`mmtool.tuning.interface.CommandLag`): each command
+        reaches its manipulator through a Padé approximant (states ``dM1..``, ``da1..``
+        appended).  The outputs ``u_M``, ``u_a`` stay the controller's commands.
     """
     if axis.k_env <= 0:
         raise PlantError(f"env.k_env = {axis.k_env:g} N/m: the in-contact plant needs k_env > 0; "
@@ -158,6 +162,21 @@ def physical_plant(axis: AxisPlant, *, macro: bool = True, micro: bool = True) -
         C[o["v_a"], ix["v_a"]] = 1.0
         D[o["u_a"], PLANT_INPUTS.index("u_a")] = 1.0
     C[o["xp"], ip] = 1.0
+    if lag is not None:
+        for cmd, used, prefix in (("u_M", macro, "dM"), ("u_a", micro, "da")):
+            blk = lag.block(cmd) if used else None
+            if blk is None:
+                continue
+            Ap, Bp, Cp, Dp = blk
+            j = PLANT_INPUTS.index(cmd)
+            b = B[:, [j]].copy()
+            n0, npd = A.shape[0], Ap.shape[0]
+            A = np.block([[A, b @ Cp], [np.zeros((npd, n0)), Ap]])
+            B = np.vstack([B, np.zeros((npd, B.shape[1]))])
+            B[:n0, j] = (b @ Dp)[:, 0]
+            B[n0:, j] = Bp[:, 0]
+            C = np.hstack([C, np.zeros((C.shape[0], npd))])
+            names += [f"{prefix}{i + 1}" for i in range(npd)]
     pp = PhysicalPlant(A=A, B=B, C=C, D=D, states=tuple(names), macro=macro, micro=micro)
     # the error outputs are the architectures' measured signals (one definition of their signs)
     for out, signal in (("e_F", "e_F"), ("x_err", "xp_des - xp")):

@@ -62,14 +62,16 @@ class SynthesisPlant:
         return lft(parts, (Ak, Bk, Ck, Dk))
 
 
-def synthesis_plant(axis: AxisPlant, arch: str | Architecture, weights) -> SynthesisPlant:
+def synthesis_plant(axis: AxisPlant, arch: str | Architecture, weights, *, lag=None) -> SynthesisPlant:
     """The generalized plant of ``arch`` with :class:`~mmtool.tuning.weights.WeightSet` ``weights``.
 
     ``p_F = W_F e_F / F_norm``, ``p_x = W_x (xp_des - xp) / x_max``, ``p_v = W_v u_a``
     (an architecture that holds the micro, like rb: ``p_F`` only), ``F_des = F_ref r``.
+    ``lag`` (:class:`~mmtool.tuning.interface.CommandLag`) delays the commands (the robot
+    interface and the controller's sampling, docs/tuning.md section 9).
     """
     spec = get(arch)
-    pp = physical_plant(axis, micro=spec.uses_micro)
+    pp = physical_plant(axis, micro=spec.uses_micro, lag=lag)
     n = pp.A.shape[0]
     ucols = [PLANT_INPUTS.index(u) for u in spec.commands]
     nu = len(ucols)
@@ -118,13 +120,13 @@ def synthesis_plant(axis: AxisPlant, arch: str | Architecture, weights) -> Synth
                           arch=spec.name, z_names=tuple(names))
 
 
-def generalized_plant(axis: AxisPlant, arch: str | Architecture, weights):
+def generalized_plant(axis: AxisPlant, arch: str | Architecture, weights, *, lag=None):
     """:func:`synthesis_plant` as a :class:`mmtool.tuning.generalized.GeneralizedPlant`."""
     import control
 
     from .generalized import GeneralizedPlant
 
-    sp = synthesis_plant(axis, arch, weights)
+    sp = synthesis_plant(axis, arch, weights, lag=lag)
     return GeneralizedPlant(P=control.ss(sp.A, sp.B, sp.C, sp.D), nw=sp.nw, nu=sp.nu)
 
 

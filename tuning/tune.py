@@ -14,10 +14,12 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from ..architectures.registry import get
-from ..errors import OptionError
-from ..models import AxisPlant, Plant
+from ..errors import InfeasibleError, OptionError
+from ..models import AxisPlant, Plant, RobotInterface
 from .analysis import LoopAnalysis, TuneCurves, analyse, tune_curves
+from .interface import CONTROLLER_RATE_HZ, PADE_PHASE_TOL_DEG, CommandLag, SampledInterface, pade_order, pade_phase_error_deg
 from .manual import manual_lf
+from .margins import Margins, loop_margins, worst_margins
 from .plant import plant_variants
 from .synthesis import T_FILTER_BOUNDS
 from .weightloop import design_wco, weight_loop
@@ -69,6 +71,19 @@ class TuneResult:
         Discretized blocks (``--export-rate``).
     curves : TuneCurves or None
         The curves the report draws (nominal plant, the weights at ``wco_F_hz``): the JSON's ``curves``.
+    interface : SampledInterface or None
+        The robot interface and controller rate the design was checked at (JSON ``"robot"``).
+    lag : CommandLag or None
+        The command delays of the synthesis model (``None``: the continuous model without
+        the interface).
+    margins : Margins or None
+        Stability margins on the sampled loop with the interface (worst over the variants
+        when robust; JSON ``"margins"``).
+    min_delay_margin : float or None
+        The delay margin the design was required to meet [s].
+    pade_error_deg : dict
+        Per delayed command, the Padé approximant's largest phase error at its loop's
+        crossovers [deg].
     """
 
     arch: str
@@ -89,6 +104,11 @@ class TuneResult:
     seconds: float = 0.0
     export: Any = None
     curves: TuneCurves | None = None
+    interface: SampledInterface | None = None
+    lag: CommandLag | None = None
+    margins: Margins | None = None
+    min_delay_margin: float | None = None
+    pade_error_deg: dict[str, float] | None = None
 
     @property
     def bandwidth_hz(self) -> float:
@@ -97,7 +117,9 @@ class TuneResult:
 
     @property
     def stable(self) -> bool:
-        return self.analysis.stable and all(r["stable"] for r in self.robust)
+        """Stable on every model: the continuous loop and, when checked, the sampled loop with the interface."""
+        return (self.analysis.stable and all(r["stable"] for r in self.robust)
+                and (self.margins is None or self.margins.stable))
 
     def to_dict(self) -> dict[str, Any]:
         """Contract JSON (``docs/contract.md`` section 4) plus the figures behind it."""
@@ -134,8 +156,25 @@ class TuneResult:
             d["robust"] = [dict(r) for r in self.robust]
         if self.export is not None:
             d["export"] = self.export.to_dict()
+        if self.interface is not None:
+            d["robot"] = self.interface.to_dict()
+            model = {"sampled": self.lag is not None}
+            if self.lag is not None:
+                model.update(self.lag.to_dict())
+                model["pade_tol_deg"] = PADE_PHASE_TOL_DEG
+                model["pade_error_deg"] = dict(self.pade_error_deg or {})
+            d["interface_model"] = model
+        if self.margins is not None:
+            d["margins"] = self.margins.to_dict()
+            d["margins_stable"] = self.margins.stable
+            d["margins_spectral_radius"] = self.margins.spectral_radius
+            if self.margins.label is not None:
+                d["margins_worst_variant"] = self.margins.label
+            d["min_delay_margin_s"] = self.min_delay_margin
         if self.curves is not None:
             d["curves"] = self.curves.to_dict()
+            if self.margins is not None and all(m.f_hz.size for m in self.margins.loops.values()):
+                d["curves"]["loops"] = self.margins.curves()
         return d
 
 
@@ -143,7 +182,9 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
          physical_signs: bool = False, abscissa: float = -0.05, robust: bool = False,
          wco_x_hz: float | None = None, export_rate_hz: float | None = None, starts: int = 8,
          warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01, K_hf_F: float | None = None,
-         weights: WeightSet | None = None, progress=None) -> TuneResult:
+         weights: WeightSet | None = None, robot: RobotInterface | None = None, robot_source: str = "options",
+         controller_rate_hz: float | None = None, min_delay_margin: float | None = None,
+         model_interface: bool = True, progress=None) -> TuneResult:
     """Tune ``arch`` on one axis of ``plant`` (``docs/tuning.md``).
 
     Parameters
@@ -175,6 +216,19 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         High-frequency gain of the force weight (default: the paper's 10; scaling A needs < 1).
     weights : WeightSet, optional
         Custom weights (overrides ``scaling``, ``wco_x_hz`` and ``K_hf_F``).
+    robot : RobotInterface, optional
+        The robot interface, instead of the plant's (``robot_source`` names where it comes
+        from, e.g. ``"--robot-period/--robot-delay"``).  A plant without one and no ``robot``:
+        every controller sample, no latency (the result says so).
+    controller_rate_hz : float, optional
+        Rate of the real-time controller [Hz] (default ``export_rate_hz``, else 1 kHz).
+    min_delay_margin : float, optional
+        Delay margin every loop must have on the sampled loop [s] (default: one robot period);
+        the weight loop only accepts designs that meet it.
+    model_interface : bool
+        ``True`` (default): the synthesis model has the interface's command delays
+        (docs/tuning.md section 9); ``False``: the continuous model without them (the
+        margins are still taken at the interface, and not required).
     progress : callable, optional
         Progress callback.
 
@@ -183,7 +237,8 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     OptionError
         Unknown arch / method / scaling, manual with another arch, robust without variants.
     InfeasibleError
-        Infeasible weights, or no ``w_co,F`` reaches ``gamma < 1``.
+        Infeasible weights, no ``w_co,F`` reaches ``gamma < 1``, or no design meets the
+        delay margin (the message names the loop).
     """
     t0 = time.perf_counter()
     spec = get(arch)
@@ -201,6 +256,17 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     if wco_x_hz is not None and not (math.isfinite(wco_x_hz) and wco_x_hz > 0):
         raise OptionError(f"--wco-x: must be > 0 Hz, got {wco_x_hz!r}")
     ax = plant.axis(axis) if isinstance(plant, Plant) else plant
+    src = f"{axis}: plant robot" if robot is None else robot_source
+    rate = controller_rate_hz or export_rate_hz or CONTROLLER_RATE_HZ
+    iface = SampledInterface.of(ax.robot if robot is None else robot, rate, source=src)
+    if min_delay_margin is None:
+        min_dm = iface.period_s
+    elif isinstance(min_delay_margin, (int, float)) and math.isfinite(min_delay_margin) and min_delay_margin >= 0:
+        min_dm = float(min_delay_margin)
+    else:
+        raise OptionError(f"--min-delay-margin: must be a delay >= 0 s, got {min_delay_margin!r}; "
+                          f"e.g. 0.008 (default: one robot period)")
+    lag = iface.lag() if model_interface else None
     if weights is None:
         kw = {} if K_hf_F is None else {"K_hf_F": float(K_hf_F)}
         weights = paper_weights(scaling=scaling, x_max=ax.rom_m, v_max=ax.v_max,
@@ -213,37 +279,44 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     if robust and len(variants) < 2:
         raise OptionError(f"--robust: axis {axis!r} has no macro_variants or flexure_variants to tune against "
                           f"(got {len(variants)} model); identify per position (mmtool identify MANIFEST) or drop --robust")
-    notes: list[str] = []
-    history: tuple = ()
-    if method == "manual":
-        gains, notes = manual_lf(ax)
-        wl_wco, _ = design_wco(ax, arch, gains, weights)
-        ws_eval = weights.with_wco(wl_wco) if wl_wco is not None else weights
-        notes.append("gamma and wco_F_hz of the manual design: the largest w_co,F at which this fixed design "
-                     "meets the same weights (gamma < 1); the recipe itself does not use them"
-                     if wl_wco is not None else
-                     f"the manual design meets the weights at no w_co,F >= 0.01 Hz (its force sensitivity peak "
-                     f"exceeds F_norm/(K_hf,F F_ref)); gamma is given at w_co,F = {weights.F.wco_hz:g} Hz")
-    else:
-        axes = [a for _, a in variants] if robust else [ax]
-        wl = weight_loop(axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
-                         starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, progress=progress)
-        gains = spec.gains_from_values(wl.theta)
-        ws_eval = wl.weights
-        wl_wco = wl.wco_F
-        history = wl.history
-        if wl.hit_upper:
-            notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "
-                         f"the weights do not limit this design")
-        T = gains.get("T_filter")
-        if T is not None and (abs(T - T_FILTER_BOUNDS[0]) <= 1e-6 * T_FILTER_BOUNDS[0] or T >= T_FILTER_BOUNDS[1] * (1 - 1e-6)):
-            notes.append(f"T_filter = {T:.4g} s sits at its bound {T_FILTER_BOUNDS}: the optimizer wants a "
-                         f"{'faster' if T < 0.5 else 'slower'} derivative filter")
-        neg = [k for k, v in spec.signs(gains).items() if v == "-"]
-        if neg:
-            notes.append("negative gains (allowed: free signs): " + ", ".join(neg)
-                         + "; --physical-signs bounds every gain >= 0")
-    an = analyse(ax, arch, gains, ws_eval)
+    notes: list[str] = [iface.describe()]
+    models = [("nominal", ax)] + ([] if not robust else variants)
+    required = min_dm if model_interface else None
+
+    def margins_of(gains: dict[str, float], disk: bool) -> Margins:
+        per = {label: loop_margins(a, arch, gains, iface, disk=disk) for label, a in models}
+        return per["nominal"] if len(per) == 1 else worst_margins(per)
+
+    def accept(theta: dict[str, float]) -> str | None:
+        return margins_of(spec.gains_from_values(theta), False).shortfall(required)
+
+    for attempt in range(3):
+        design = _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts,
+                         warm_starts, seed, rel_tol, lag, accept if required is not None else None, progress)
+        margins = margins_of(design[0], True)
+        if lag is None:
+            break
+        errors, orders = _pade_check(lag, margins)
+        if (orders["macro"], orders["micro"]) == (lag.macro_order, lag.micro_order):
+            break
+        notes.append(f"Padé orders raised from {lag.macro_order}/{lag.micro_order} to {orders['macro']}/"
+                     f"{orders['micro']} (macro/micro): the phase error at the crossover exceeded "
+                     f"{PADE_PHASE_TOL_DEG:g} deg; tuned again")
+        lag = lag.with_orders(orders["macro"], orders["micro"])
+    gains, wl_wco, ws_eval, history, dnotes = design
+    notes.extend(dnotes)
+    pade_err = _pade_check(lag, margins)[0] if lag is not None else None
+    if required is not None:
+        why = margins.shortfall(required)
+        if why:
+            raise InfeasibleError(f"{arch} on axis {axis} ({method}): {why} (--min-delay-margin "
+                                  f"{required * 1e3:g} ms, default one robot period); "
+                                  + ("lower the recipe's overshoot targets or use --method hinf"
+                                     if method == "manual" else "relax the weights or --min-delay-margin"))
+    elif not margins.stable:
+        notes.append("the sampled loop with the robot interface is UNSTABLE: this design was tuned "
+                     "without the interface's delays")
+    an = analyse(ax, arch, gains, ws_eval, lag=lag)
     bwr = an.bandwidth
     if len(bwr.crossings_hz) > 1:
         notes.append(f"|F/F_des| falls below -3 dB at {bwr.bandwidth_hz:.4g} Hz and rises above it again "
@@ -256,7 +329,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     robust_rows = []
     if robust:
         for label, a in variants:
-            r = analyse(a, arch, gains, ws_eval)
+            r = analyse(a, arch, gains, ws_eval, lag=lag)
             robust_rows.append({"label": label, "gamma": r.gamma, "bandwidth_hz": r.bandwidth_hz,
                                 "peak_db": r.peak_db, "stable": r.stable})
     gamma = max([an.gamma] + [r["gamma"] for r in robust_rows])
@@ -266,13 +339,69 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
         export = discretize(arch, gains, export_rate_hz, bandwidth_hz=an.bandwidth_hz)
         notes.extend(export.warnings)
-    curves = tune_curves(ax, arch, gains, ws_eval, bandwidth_hz=an.bandwidth_hz)
+    curves = tune_curves(ax, arch, gains, ws_eval, bandwidth_hz=an.bandwidth_hz, lag=lag)
     return TuneResult(arch=arch, axis=axis, method=method, gains=gains, signs=spec.signs(gains),
                       gamma=gamma, wco_F_hz=None if wl_wco is None else wl_wco / _TWO_PI,
                       wco_x_hz=None if wl_wco is None else (ws_eval.x.wco_hz),
                       analysis=an, weights=ws_eval, physical_signs=physical_signs, abscissa_max=abscissa,
                       robust=tuple(robust_rows), history=history, notes=tuple(notes),
-                      seconds=time.perf_counter() - t0, export=export, curves=curves)
+                      seconds=time.perf_counter() - t0, export=export, curves=curves, interface=iface,
+                      lag=lag, margins=margins, min_delay_margin=required, pade_error_deg=pade_err)
+
+
+def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts, warm_starts,
+            seed, rel_tol, lag, accept, progress):
+    """One design on the model with the command delays ``lag``: ``(gains, wco_F [rad/s] or None,
+    the weights it is judged by, weight-loop history, notes)``."""
+    notes: list[str] = []
+    history: tuple = ()
+    if method == "manual":
+        gains, notes = manual_lf(ax, lag=lag)
+        wl_wco, _ = design_wco(ax, arch, gains, weights, lag=lag)
+        ws_eval = weights.with_wco(wl_wco) if wl_wco is not None else weights
+        notes.append("gamma and wco_F_hz of the manual design: the largest w_co,F at which this fixed design "
+                     "meets the same weights (gamma < 1); the recipe itself does not use them"
+                     if wl_wco is not None else
+                     f"the manual design meets the weights at no w_co,F >= 0.01 Hz (its force sensitivity peak "
+                     f"exceeds F_norm/(K_hf,F F_ref)); gamma is given at w_co,F = {weights.F.wco_hz:g} Hz")
+        return gains, wl_wco, ws_eval, history, notes
+    axes = [a for _, a in variants] if robust else [ax]
+    wl = weight_loop(axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
+                     starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, lag=lag,
+                     accept=accept, progress=progress)
+    gains = spec.gains_from_values(wl.theta)
+    if wl.hit_upper:
+        notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "
+                     f"the weights do not limit this design")
+    rejected = [h for h in wl.history if h.get("rejected")]
+    if rejected:
+        notes.append(f"{len(rejected)} weight-loop solve(s) with gamma < 1 were refused for the delay margin "
+                     f"(last: {rejected[-1]['rejected']})")
+    T = gains.get("T_filter")
+    if T is not None and (abs(T - T_FILTER_BOUNDS[0]) <= 1e-6 * T_FILTER_BOUNDS[0] or T >= T_FILTER_BOUNDS[1] * (1 - 1e-6)):
+        notes.append(f"T_filter = {T:.4g} s sits at its bound {T_FILTER_BOUNDS}: the optimizer wants a "
+                     f"{'faster' if T < 0.5 else 'slower'} derivative filter")
+    neg = [k for k, v in spec.signs(gains).items() if v == "-"]
+    if neg:
+        notes.append("negative gains (allowed: free signs): " + ", ".join(neg)
+                     + "; --physical-signs bounds every gain >= 0")
+    return gains, wl.wco_F, wl.weights, wl.history, notes
+
+
+def _pade_check(lag: CommandLag, margins: Margins) -> tuple[dict[str, float], dict[str, int]]:
+    """Per delayed command the Padé phase error at its loop's gain crossovers [deg], and the
+    orders that bring it within :data:`PADE_PHASE_TOL_DEG`."""
+    errors: dict[str, float] = {}
+    orders = {"macro": lag.macro_order, "micro": lag.micro_order}
+    for name, tau in (("macro", lag.macro_s), ("micro", lag.micro_s)):
+        m = margins.loops.get(name)
+        if m is None or tau <= 0:
+            continue
+        ws = [2 * math.pi * f for f in m.crossovers_hz]
+        errors[name] = max((pade_phase_error_deg(tau, orders[name], w) for w in ws), default=0.0)
+        need = max((pade_order(tau, w) for w in ws), default=1)
+        orders[name] = max(orders[name], need)
+    return errors, orders
 
 
 def tune_axes(plant: Plant, axes: Sequence[str] | None = None, **options: Any) -> dict[str, TuneResult]:

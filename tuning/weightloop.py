@@ -76,7 +76,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 physical_signs: bool = False, abscissa_max: float = -0.05, starts: int = 8,
                 warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01,
                 wco_range_hz: tuple[float, float] = (0.01, 2000.0), wco_start_hz: float = 1.0,
-                max_iter: int = 200, progress=None) -> WeightLoopResult:
+                max_iter: int = 200, lag=None, accept=None, progress=None) -> WeightLoopResult:
     """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bisection on ``log w_co,F``).
 
     Parameters
@@ -105,6 +105,11 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         First ``w_co,F`` tried [Hz].
     max_iter : int
         BFGS iterations per start.
+    lag : CommandLag, optional
+        Command delays of the robot interface in the synthesis model (docs/tuning.md section 9).
+    accept : callable, optional
+        ``accept(theta) -> None | str``: a further requirement on a solve's design (the
+        delay margin); a string says why it misses, and the point counts as infeasible.
     progress : callable, optional
         ``progress("weight loop <arch>", done, total)`` before the first solve and after every
         solve, ``total`` the most solves the search can take (its expansion and bisection
@@ -146,13 +151,14 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                               f"{w_min / _TWO_PI:.4g} Hz (weight poles -w_co/K_lf), above the search range "
                               f"{wco_range_hz[1]:g} Hz; use a smaller margin")
     history: list[dict[str, Any]] = []
+    rejected: list[tuple[float, str]] = []
     cache: dict[float, tuple[float, dict[str, float], bool, tuple[float, ...], float]] = {}
     stage = f"weight loop {arch}"
 
     def solve(w: float, runs: Sequence[tuple[Mapping[str, float] | None, int]], s: int):
         """Best of several hinfstruct runs ``(init, starts)`` at ``w``: feasible first, then gamma."""
         ws = weights.with_wco(w)
-        gps = [generalized_plant(ax, arch, ws) for ax in axes]
+        gps = [generalized_plant(ax, arch, ws, lag=lag) for ax in axes]
         best = None
         for j, (init, n_starts) in enumerate(runs):
             ctrl = controller_structure(arch, physical_signs=physical_signs, init=init)
@@ -168,7 +174,13 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         if best is None:
             return math.inf, None, False, (), math.inf
         r = best[1]
-        return r.gamma, dict(r.values), bool(r.stable and r.margin_met), tuple(r.gammas), r.abscissa
+        ok = bool(r.stable and r.margin_met)
+        if ok and accept is not None and r.gamma < 1.0:
+            why = accept(dict(r.values))
+            if why:
+                rejected.append((w, why))
+                ok = False
+        return r.gamma, dict(r.values), ok, tuple(r.gammas), r.abscissa
 
     def point(w: float, runs, *, recheck=(), left: int = 0) -> tuple[float, dict | None, bool]:
         g, th, ok, gs, ab = solve(w, runs, seed + len(history))
@@ -180,6 +192,8 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 g, th, ok, gs, ab = g2, th2, ok2, gs2, ab2
         feas = bool(ok and g < 1.0)
         history.append({"wco_F_hz": w / _TWO_PI, "gamma": g, "feasible": feas, "retried": retried})
+        if rejected and rejected[-1][0] == w and not feas:
+            history[-1]["rejected"] = rejected[-1][1]
         cache[w] = (g, th, feas, gs, ab)
         report(progress, stage, len(history), len(history) + left)  # left: most solves still to come
         return g, th, feas
@@ -216,6 +230,11 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 hi = wn
         if lo is None:
             report(progress, stage, len(history), len(history))
+            if rejected:
+                raise InfeasibleError(
+                    f"weight loop ({arch}): at every w_co,F tried down to {w_min / _TWO_PI:.4g} Hz the design "
+                    f"with gamma < 1 misses a requirement: {rejected[-1][1]}; relax it (--min-delay-margin) "
+                    f"or the weights")
             raise InfeasibleError(
                 f"weight loop ({arch}): no w_co,F down to {w_min / _TWO_PI:.4g} Hz (the lowest the "
                 f"margin {abscissa_max:g} 1/s admits: weight poles -w_co/K_lf) reaches gamma < 1 "
@@ -259,7 +278,8 @@ def _bisections(ratio: float, rel_tol: float) -> int:
 
 
 def design_wco(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: WeightSet, *,
-               wco_range_hz: tuple[float, float] = (0.01, 2000.0), rel_tol: float = 1e-3) -> tuple[float | None, float]:
+               wco_range_hz: tuple[float, float] = (0.01, 2000.0), rel_tol: float = 1e-3,
+               lag=None) -> tuple[float | None, float]:
     """Largest ``w_co,F`` [rad/s] at which a FIXED design meets the weights (``gamma < 1``), and its gamma.
 
     ``|W(j w)|`` grows with ``w_co`` at every frequency (for ``K_lf > K_hf``), so gamma of a fixed
@@ -270,7 +290,7 @@ def design_wco(axis: AxisPlant, arch: str, gains: Mapping[str, float], weights: 
     lo, hi = (_TWO_PI * f for f in wco_range_hz)
 
     def gam(w: float) -> float:
-        sp = synthesis_plant(axis, arch, weights.with_wco(w))
+        sp = synthesis_plant(axis, arch, weights.with_wco(w), lag=lag)
         A, B, C, D = sp.close(*get(arch).matrices(gains))
         return hinf_norm((A, B, C, D)).gamma if spectral_abscissa(A) < 0 else math.inf
 

@@ -1,0 +1,334 @@
+"""Stability margins of a design on the sampled loop with the robot interface (``docs/tuning.md`` section 9).
+
+The loop is the one the real-time target closes, at the controller period ``T_c``:
+
+- the in-contact plant (:func:`mmtool.tuning.plant.physical_plant`) under a zero-order hold
+  at ``T_c`` (exact discretization);
+- the architecture's controller discretized by Tustin at ``T_c`` -- the difference equations
+  :func:`mmtool.architectures.discrete.discretize` exports and the emulator runs;
+- on the macro command, the robot's latency ``z^-D`` (``D = d / T_c``) and its hold of
+  ``n = T_r / T_c`` samples as the baseband response ``(1/n) sum_{i<n} z^-i`` (the linear
+  time-invariant part of sampling every ``n``-th command and holding it; the aliasing it
+  leaves out is checked by the emulator).
+
+Each margin is taken with the loop broken at one actuator command (``u_M``: ``"macro"``,
+``u_a``: ``"micro"``), the other loops closed, as the negative-feedback loop transfer
+``L = -(command out / command in)``, and computed by python-control
+(:func:`control.stability_margins`, :func:`control.disk_margins`).  The delay margin is the
+smallest ``phase margin / crossover frequency`` over the gain crossovers: the extra
+latency at that command the loop tolerates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ..architectures.registry import get
+from ..architectures.spec import Architecture
+from ..models import AxisPlant
+from .interface import SampledInterface
+from .plant import PLANT_INPUTS, physical_plant
+
+__all__ = ["LOOP_NAMES", "LoopMargins", "Margins", "SampledLoop", "sampled_loop", "loop_margins",
+           "worst_margins", "NYQUIST_N_FREQ"]
+
+#: Name of the loop broken at each command.
+LOOP_NAMES = {"u_M": "macro", "u_a": "micro"}
+
+#: Points of each stored loop frequency response (log-spaced, 0.1 Hz to the Nyquist frequency).
+NYQUIST_N_FREQ = 300
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins of one loop (broken at one command).
+
+    Attributes
+    ----------
+    gain_db : float
+        Gain margin [dB] (``inf``: no phase crossover).
+    phase_deg : float
+        Phase margin [deg] (``inf``: no gain crossover).
+    delay_s : float
+        Delay margin [s]: the extra latency at this command that the loop tolerates (0 when
+        the sampled loop is unstable).
+    disk_alpha : float
+        Balanced disk margin alpha [-] (skew 0).
+    disk_gain_db, disk_phase_deg : float
+        The gain [dB] and phase [deg] variations the disk margin guarantees together.
+    crossover_hz : float or None
+        Gain crossover of the smallest delay margin [Hz].
+    phase_crossover_hz : float or None
+        Phase crossover of the gain margin [Hz].
+    crossovers_hz : tuple of float
+        Every gain crossover below the Nyquist frequency [Hz].
+    f_hz, re, im : ndarray
+        The loop's frequency response ``L(e^{j w T_c})`` (the report's Nyquist figure).
+    """
+
+    gain_db: float
+    phase_deg: float
+    delay_s: float
+    disk_alpha: float
+    disk_gain_db: float
+    disk_phase_deg: float
+    crossover_hz: float | None
+    phase_crossover_hz: float | None
+    crossovers_hz: tuple[float, ...] = ()
+    f_hz: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
+    re: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
+    im: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"gain_db", "phase_deg", "delay_s", "disk_alpha", ...}`` (no curves)."""
+        return {"gain_db": self.gain_db, "phase_deg": self.phase_deg, "delay_s": self.delay_s,
+                "disk_alpha": self.disk_alpha, "disk_gain_db": self.disk_gain_db,
+                "disk_phase_deg": self.disk_phase_deg, "crossover_hz": self.crossover_hz,
+                "phase_crossover_hz": self.phase_crossover_hz}
+
+    def curve(self, digits: int = 6) -> dict[str, list[float]]:
+        r = lambda a: [float(f"{v:.{digits}g}") for v in np.asarray(a, float)]  # noqa: E731
+        return {"f_hz": r(self.f_hz), "re": r(self.re), "im": r(self.im)}
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Margins of every loop of a design, and the sampled loop's stability.
+
+    Attributes
+    ----------
+    loops : dict
+        ``"macro"`` / ``"micro"`` -> :class:`LoopMargins` (no ``"micro"`` for an architecture
+        that holds the micro).
+    stable : bool
+        Every pole of the sampled closed loop strictly inside the unit circle.
+    spectral_radius : float
+        Largest pole modulus of the sampled closed loop [-].
+    interface : SampledInterface
+        The interface the loop was built with.
+    label : str or None
+        The plant variant of the worst margin (robust tuning).
+    """
+
+    loops: dict[str, LoopMargins]
+    stable: bool
+    spectral_radius: float
+    interface: SampledInterface
+    label: str | None = None
+
+    @property
+    def delay_s(self) -> float:
+        """Smallest delay margin over the loops [s]."""
+        return min(m.delay_s for m in self.loops.values())
+
+    def to_dict(self) -> dict[str, Any]:
+        """The tune JSON's ``"margins"``: ``{"macro": {...}, "micro": {...}}``."""
+        return {k: m.to_dict() for k, m in self.loops.items()}
+
+    def curves(self) -> dict[str, dict[str, list[float]]]:
+        return {k: m.curve() for k, m in self.loops.items()}
+
+    def shortfall(self, min_delay_s: float) -> str | None:
+        """Why the margins miss ``min_delay_s`` (the first loop that does), or ``None``."""
+        if not self.stable:
+            return (f"the sampled loop with the robot interface is unstable (pole modulus "
+                    f"{self.spectral_radius:.4g})")
+        for k, m in self.loops.items():
+            if not m.delay_s >= min_delay_s:
+                return (f"the {k} loop's delay margin {m.delay_s * 1e3:.3g} ms is below the required "
+                        f"{min_delay_s * 1e3:.3g} ms")
+        return None
+
+
+@dataclass(frozen=True)
+class SampledLoop:
+    """The open loop at the plant's command inputs, sampled at ``T_c``.
+
+    ``G = (A, B, C)``: command in (plant side) -> command out (controller side), ``D = 0``;
+    the loop closes with ``in = out``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    dt: float
+    commands: tuple[str, ...]
+
+    def closed_loop_poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A + self.B @ self.C)
+
+    def broken_at(self, command: str):
+        """Negative-feedback loop transfer ``L`` broken at ``command``, others closed
+        (:class:`control.StateSpace`, discrete, ``dt = T_c``)."""
+        import control
+
+        i = self.commands.index(command)
+        others = [j for j in range(len(self.commands)) if j != i]
+        A = self.A + self.B[:, others] @ self.C[others] if others else self.A
+        return control.ss(A, self.B[:, [i]], -self.C[[i]], np.zeros((1, 1)), self.dt)
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    n, m = A.shape[0], B.shape[1]
+    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * T)
+    return M[:n, :n], M[:n, n:]
+
+
+def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any],
+                 interface: SampledInterface) -> SampledLoop:
+    """The sampled open loop of ``arch`` with ``gains`` on ``axis`` (module docstring).
+
+    Parameters
+    ----------
+    axis : AxisPlant
+        The axis (in contact, ``k_env > 0`` [N/m]).
+    arch : str or Architecture
+        Architecture.
+    gains : mapping
+        Contract gains (SI units).
+    interface : SampledInterface
+        Controller period and robot interface.
+    """
+    spec = get(arch)
+    T = interface.controller_period
+    pp = physical_plant(axis, micro=spec.uses_micro)
+    cmds = tuple(spec.commands)
+    cols = [PLANT_INPUTS.index(c) for c in cmds]
+    Cy, Dy = pp.signal_rows(spec.measurements)
+    if np.any(Dy[:, cols]):
+        raise AssertionError("measurements with direct feedthrough of a command")
+    Ap, Bp = _zoh(pp.A, pp.B[:, cols], T)
+    npl, nu = Ap.shape[0], len(cmds)
+    # the macro command's latency and hold: a shift register of the last L commands
+    L = interface.delay_samples + interface.hold_samples - 1 if "u_M" in cmds else 0
+    iM = cmds.index("u_M") if "u_M" in cmds else None
+    nx = npl + L
+    A = np.zeros((nx, nx))
+    B = np.zeros((nx, nu))
+    A[:npl, :npl] = Ap
+    if iM is not None:
+        w = np.zeros(L + 1)  # weights of u[k], u[k-1], ..., u[k-L] in the applied command
+        w[interface.delay_samples:] = 1.0 / interface.hold_samples
+        bM = Bp[:, [iM]]
+        for j in range(nu):
+            if j != iM:
+                B[:npl, j] = Bp[:, j]
+        B[:npl, iM] = bM[:, 0] * w[0]
+        if L:
+            A[:npl, npl:] = bM @ w[1:].reshape(1, L)
+            B[npl, iM] = 1.0
+            A[npl + 1:, npl:-1] = np.eye(L - 1)
+    else:
+        B[:npl] = Bp
+    Cyp = np.hstack([Cy, np.zeros((Cy.shape[0], L))])
+    Ak, Bk, Ck, Dk = spec.matrices(gains)
+    nk = Ak.shape[0]
+    if nk:
+        Akd, Bkd, Ckd, Dkd, _ = scipy.signal.cont2discrete((Ak, Bk, Ck, Dk), T, method="bilinear")
+    else:
+        Akd, Bkd, Ckd, Dkd = Ak, Bk, Ck, Dk
+    G_A = np.block([[A, np.zeros((nx, nk))], [Bkd @ Cyp, Akd]])
+    G_B = np.vstack([B, np.zeros((nk, nu))])
+    G_C = np.hstack([Dkd @ Cyp, Ckd])
+    return SampledLoop(A=G_A, B=G_B, C=G_C, dt=T, commands=cmds)
+
+
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def _one_loop(L, T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
+    import warnings
+
+    import control
+
+    with warnings.catch_warnings():  # python-control says when it evaluates on a grid ("frd")
+        warnings.simplefilter("ignore", UserWarning)
+        gm, pm, sm, wpc, wgc, wms = control.stability_margins(L, returnall=True)
+    gm, pm, wpc, wgc = (np.atleast_1d(np.asarray(v, float)) for v in (gm, pm, wpc, wgc))
+    nyq = math.pi / T
+    keep = (wgc > 0) & (wgc < nyq * (1 - 1e-9))
+    pm, wgc = pm[keep], wgc[keep]
+    keep = wpc < nyq * (1 - 1e-9)
+    gm, wpc = gm[keep], wpc[keep]
+    if wgc.size:
+        # the extra delay that turns crossover k onto -1: its phase distance to -180 deg, going
+        # clockwise (a delay only lags), over its frequency
+        lag = np.radians(np.mod(pm, 360.0))
+        dm = lag / wgc
+        k = int(np.argmin(dm))
+        wrapped = (pm + 180.0) % 360.0 - 180.0
+        j = int(np.argmin(np.abs(wrapped)))
+        delay, pm_min, f_gc = float(dm[k]), float(wrapped[j]), float(wgc[k] / (2 * math.pi))
+    else:
+        delay, pm_min, f_gc = math.inf, math.inf, None
+    if gm.size:
+        gdb = 20.0 * np.log10(np.maximum(gm, 1e-300))
+        k = int(np.argmin(np.abs(gdb)))
+        g_db, f_pc = float(gdb[k]), float(wpc[k] / (2 * math.pi))
+    else:
+        g_db, f_pc = math.inf, None
+    if not disk:
+        return LoopMargins(gain_db=g_db, phase_deg=pm_min, delay_s=delay, disk_alpha=math.nan,
+                           disk_gain_db=math.nan, disk_phase_deg=math.nan, crossover_hz=f_gc,
+                           phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)))
+    w = 2 * math.pi * np.logspace(-1.0, math.log10(0.5 / T * 0.999), n_freq)
+    alpha, dgm, dpm = control.disk_margins(L, w, skew=0.0)
+    H = np.asarray(L(np.exp(1j * w * T)), complex).ravel()
+    return LoopMargins(gain_db=g_db, phase_deg=pm_min, delay_s=delay, disk_alpha=float(alpha),
+                       disk_gain_db=float(dgm), disk_phase_deg=float(dpm), crossover_hz=f_gc,
+                       phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)),
+                       f_hz=w / (2 * math.pi), re=H.real, im=H.imag)
+
+
+def loop_margins(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any],
+                 interface: SampledInterface, *, n_freq: int = NYQUIST_N_FREQ, disk: bool = True) -> Margins:
+    """Margins of every loop of a design on the sampled loop with the robot interface.
+
+    Parameters
+    ----------
+    axis : AxisPlant
+        The axis (in contact).
+    arch : str or Architecture
+        Architecture.
+    gains : mapping
+        Contract gains (SI units).
+    interface : SampledInterface
+        Controller period and robot interface.
+    n_freq : int
+        Points of the disk-margin grid and of the stored loop responses.
+    disk : bool
+        Also the disk margins and the loop responses (``False``: the classical margins only,
+        for the tuner's requirement check).
+    """
+    sl = sampled_loop(axis, arch, gains, interface)
+    poles = sl.closed_loop_poles()
+    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    loops = {LOOP_NAMES[c]: _one_loop(sl.broken_at(c), sl.dt, n_freq, disk=disk) for c in sl.commands}
+    if rho >= 1.0:  # already unstable: no extra delay keeps it stable
+        loops = {k: replace(m, delay_s=0.0) for k, m in loops.items()}
+    return Margins(loops=loops, stable=bool(rho < 1.0), spectral_radius=rho, interface=interface)
+
+
+def worst_margins(items: Mapping[str, Margins]) -> Margins:
+    """Per loop the variant with the smallest delay margin (robust tuning); its label is kept."""
+    labels = list(items)
+    first = items[labels[0]]
+    loops = {}
+    worst_label = labels[0]
+    worst_dm = math.inf
+    for name in first.loops:
+        lab = min(labels, key=lambda k: items[k].loops[name].delay_s)
+        loops[name] = items[lab].loops[name]
+        if loops[name].delay_s < worst_dm:
+            worst_dm, worst_label = loops[name].delay_s, lab
+    stable = all(m.stable for m in items.values())
+    rho = max(m.spectral_radius for m in items.values())
+    return Margins(loops=loops, stable=stable, spectral_radius=rho, interface=first.interface,
+                   label=worst_label)
