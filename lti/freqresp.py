@@ -187,6 +187,14 @@ class StateSpaceResponse:
             out[fin] += self._eval(1j * w[fin])
         return out
 
+    def at(self, s: Any) -> np.ndarray:
+        """Response ``C (s I - A)^-1 B + D`` at complex points ``s`` (e.g. ``z = exp(j w T)`` for a
+        discrete-time system): shape ``(len(s), p, m)``."""
+        s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
+        if self.method == "static" or 0 in self.shape:
+            return np.repeat(self._D[None], s.size, axis=0)
+        return self._eval(s) + self._D
+
     def _eval(self, s: np.ndarray) -> np.ndarray:
         """``C (s I - A)^-1 B`` at the points ``s`` (no infinite ones), shape ``(len(s), p, m)``."""
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -14,7 +14,9 @@ The loop is the one the real-time target closes, at the controller period ``T_c`
 Each margin is taken with the loop broken at one actuator command (``u_M``: ``"macro"``,
 ``u_a``: ``"micro"``), the other loops closed, as the negative-feedback loop transfer
 ``L = -(command out / command in)``, and computed by python-control
-(:func:`control.stability_margins`, :func:`control.disk_margins`).  The delay margin is the
+(:func:`control.disk_margins`; the classical margins from crossovers located on a dense
+grid and refined on the exact response, which the tests check against
+:func:`control.stability_margins`).  The delay margin is the
 smallest ``phase margin / crossover frequency`` over the gain crossovers: the extra
 latency at that command the loop tolerates.
 """
@@ -36,7 +38,7 @@ from .interface import SampledInterface
 from .plant import PLANT_INPUTS, physical_plant
 
 __all__ = ["LOOP_NAMES", "LoopMargins", "Margins", "SampledLoop", "sampled_loop", "loop_margins",
-           "worst_margins", "NYQUIST_N_FREQ"]
+           "worst_margins", "margin_grid", "NYQUIST_N_FREQ", "MARGIN_N_FREQ", "MARGIN_F_MIN_HZ"]
 
 #: Name of the loop broken at each command.
 LOOP_NAMES = {"u_M": "macro", "u_a": "micro"}
@@ -243,33 +245,57 @@ def _finite_or_none(v: float) -> float | None:
     return float(v) if np.isfinite(v) else None
 
 
-def _one_loop(L, T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
-    import warnings
+#: Dense grid on which the crossovers are located: ``MARGIN_N_FREQ`` log-spaced points
+#: from ``MARGIN_F_MIN_HZ`` to just below the Nyquist frequency.
+MARGIN_N_FREQ = 20000
+MARGIN_F_MIN_HZ = 1e-4
 
+
+def margin_grid(T: float) -> np.ndarray:
+    """The frequencies [rad/s] of :data:`MARGIN_N_FREQ` for controller period ``T`` [s]."""
+    return 2 * math.pi * np.logspace(math.log10(MARGIN_F_MIN_HZ), math.log10(0.5 / T * 0.9999), MARGIN_N_FREQ)
+
+
+def _roots(fun, w: np.ndarray, v: np.ndarray, ok=None) -> np.ndarray:
+    """Zeros of ``fun`` [rad/s] between the grid points ``w`` where its samples ``v`` change sign
+    (and ``ok`` holds at either end), refined by Brent's method to machine precision."""
+    from scipy.optimize import brentq
+
+    idx = np.nonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)[0]
+    if ok is not None:
+        idx = idx[ok[idx] | ok[idx + 1]]
+    return np.array([brentq(fun, w[k], w[k + 1], xtol=1e-14 * w[k], rtol=4 * np.finfo(float).eps)
+                     for k in idx])
+
+
+def _one_loop(L, T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
     import control
 
-    with warnings.catch_warnings():  # python-control says when it evaluates on a grid ("frd")
-        warnings.simplefilter("ignore", UserWarning)
-        gm, pm, sm, wpc, wgc, wms = control.stability_margins(L, returnall=True)
-    gm, pm, wpc, wgc = (np.atleast_1d(np.asarray(v, float)) for v in (gm, pm, wpc, wgc))
-    nyq = math.pi / T
-    keep = (wgc > 0) & (wgc < nyq * (1 - 1e-9))
-    pm, wgc = pm[keep], wgc[keep]
-    keep = wpc < nyq * (1 - 1e-9)
-    gm, wpc = gm[keep], wpc[keep]
+    from ..lti.freqresp import StateSpaceResponse
+
+    resp = StateSpaceResponse(L.A, L.B, L.C, L.D)
+    H_at = lambda x: resp.at(np.exp(1j * np.atleast_1d(x) * T))[:, 0, 0]  # noqa: E731
+    w_all = margin_grid(T)
+    H_all = H_at(w_all)
+    # gain crossovers |L| = 1 and phase crossovers (L on the negative real axis), located on the
+    # dense grid and refined on the exact response
+    wgc = _roots(lambda x: float(np.log(np.abs(H_at(x)[0]))), w_all, np.log(np.abs(H_all)))
+    wpc = _roots(lambda x: float(H_at(x)[0].imag), w_all, H_all.imag, ok=H_all.real < 0)
+    if wpc.size:
+        wpc = wpc[H_at(wpc).real < 0]
     if wgc.size:
+        pm = 180.0 + np.degrees(np.angle(H_at(wgc)))
         # the extra delay that turns crossover k onto -1: its phase distance to -180 deg, going
         # clockwise (a delay only lags), over its frequency
-        lag = np.radians(np.mod(pm, 360.0))
-        dm = lag / wgc
+        dm = np.radians(np.mod(pm, 360.0)) / wgc
         k = int(np.argmin(dm))
         wrapped = (pm + 180.0) % 360.0 - 180.0
         j = int(np.argmin(np.abs(wrapped)))
         delay, pm_min, f_gc = float(dm[k]), float(wrapped[j]), float(wgc[k] / (2 * math.pi))
     else:
         delay, pm_min, f_gc = math.inf, math.inf, None
-    if gm.size:
-        gdb = 20.0 * np.log10(np.maximum(gm, 1e-300))
+    if wpc.size:
+        gdb = -20.0 * np.log10(np.abs(H_at(wpc)))
         k = int(np.argmin(np.abs(gdb)))
         g_db, f_pc = float(gdb[k]), float(wpc[k] / (2 * math.pi))
     else:
