@@ -97,7 +97,7 @@ def test_gains_file_errors_are_one_line(files, tmp_path, content, code, match):
     (["collision", "--runs", "0"], "--runs 0"),
     (["collision", "--axis", "q"], "--axis 'q'"),
     (["collision", "--seed", "-1"], "--seed -1"),
-    (["collision", "--robot-delay", "0.0005"], "robot_delay: 0.0005 s is not a multiple"),
+    (["collision", "--robot-delay", "-0.0005"], "--robot-delay -0.0005: must be a finite time >= 0 s"),
     (["collision", "--macro-v-max", "0"], "macro_v_max: must be > 0 m/s"),
 ], ids=["kind", "runs", "axis", "seed", "robot-delay", "macro-v-max"])
 def test_option_errors(files, tmp_path, args, match):
@@ -105,6 +105,15 @@ def test_option_errors(files, tmp_path, args, match):
     res = _run(kind, files / "plant.json", files / "rb.json", "--json", tmp_path / "o.json", *rest, "-q")
     assert res.exit_code == 2, res.output
     assert match in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_unrepresentable_robot_delay_names_the_nearest_value(files, tmp_path):
+    res = _run("collision", files / "plant.json", files / "rb.json", "--json", tmp_path / "o.json",
+               "--robot-delay", "0.0005", "-q")
+    assert res.exit_code == 1, res.output  # the plant's interface, as overridden, cannot be emulated
+    assert "robot_delay: 0.0005 s is not a multiple" in res.stderr and "nearest value the emulator can " \
+        "represent is 0 s" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o.json").exists()
 
 
 def test_duplicate_architecture_is_refused(files, tmp_path):
@@ -119,7 +128,8 @@ def test_robot_period_and_delay_reach_the_emulator(files, tmp_path):
                "--robot-period", "0.008", "--robot-delay", "0.004", "-q")
     assert res.exit_code == 0, res.output
     d = json.loads(out.read_text())
-    assert d["config"]["robot_period"] == 0.008 and d["config"]["robot_delay"] == 0.004
+    cfg = d["results"]["collision_inside"]["rb"]["settings"]["config"]  # the interface the run used
+    assert cfg["robot_period"] == 0.008 and cfg["robot_delay"] == 0.004
     slow = d["results"]["collision_inside"]["rb"]["runs"][0]["t_contact"]
     res = _run("collision", files / "plant.json", files / "rb.json", "--json", out, "--runs", "1", "--quick", "-q")
     fast = json.loads(out.read_text())["results"]["collision_inside"]["rb"]["runs"][0]["t_contact"]

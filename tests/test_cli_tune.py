@@ -34,7 +34,8 @@ def test_tune_rb_writes_the_contract_json_and_export(plant_file, tmp_path):
     assert d["gamma"] < 1 and 1.0 < d["bandwidth_hz"] < 2.0
     assert d["export"]["blocks"]["force_macro"]["b"] == [pytest.approx(1 / d["gains"]["c_F"])]
     c = d["curves"]  # what the report draws: rb has the force channel only
-    assert set(c) == {"f_hz", "F", "channels", "step"} and set(c["channels"]) == {"e_F"}
+    assert set(c) == {"f_hz", "F", "channels", "step", "loops"} and set(c["channels"]) == {"e_F"}
+    assert set(c["loops"]) == {"macro"} and set(d["margins"]) == {"macro"}  # rb: no micro loop
     assert len(c["f_hz"]) == len(c["F"]["mag"]) == 400 and c["F"]["bandwidth_hz"] == pytest.approx(d["bandwidth_hz"], rel=1e-5)
     assert c["step"]["F_step"] == 20.0 and c["step"]["F"][-1] == pytest.approx(20.0, rel=1e-3)
     assert "rb (hinf), axis x: bandwidth" in res.stdout and "c_F" in res.stdout and "wrote" in res.stdout

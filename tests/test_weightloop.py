@@ -79,11 +79,13 @@ def test_manual_lf_recipe_meets_its_overshoot_targets_and_says_so():
     assert gains["T_filter"] == MANUAL_RECIPE["T_filter"]
     assert gains["k_d"] == pytest.approx(0.1 * gains["k_p"])
     # step 1: macro held, force gain at the 1 % overshoot threshold
+    # (on the model the recipe ran on: the plant with the interface's command delays)
+    assert r.lag is not None and r.lag.micro_s == pytest.approx(5e-4)
     A, B, C, D = closed_loop_matrices(AX, "lf", {"c_F": gains["c_F"], "k_p": 0, "k_d": 0, "T_filter": 0.01},
-                                      outputs=["F"], macro=False)
+                                      outputs=["F"], macro=False, lag=r.lag)
     assert step_overshoot(A, B[:, [0]], C, D[:, [0]]) == pytest.approx(0.01, abs=2e-4)
     # step 2: 10 % force overshoot with the macro's PD
-    A, B, C, D = closed_loop_matrices(AX, "lf", gains, outputs=["F"])
+    A, B, C, D = closed_loop_matrices(AX, "lf", gains, outputs=["F"], lag=r.lag)
     assert step_overshoot(A, B[:, [0]], C, D[:, [0]]) == pytest.approx(0.10, abs=2e-3)
     assert any("macro held" in n for n in r.notes) and any("k_d = 0.1 s x k_p" in n for n in r.notes)
     assert any("T_filter = 10 ms" in n for n in r.notes)

@@ -235,7 +235,7 @@ def bandwidth_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
                 "order_rule": (f"lowest n (m = n - 1, n <= {max_order}) whose converged, stable fit with DC gain "
                                f"in (0.5, 2) is within {fit_tol:g} Fit% points of the best"
                                if order == "auto" else f"fixed {order}"),
-                "config": cfg.to_dict(), "gains": g}
+                "config": emu.config.to_dict(), "gains": g}
     return BandwidthResult(arch=arch, runs=tuple(out), cutoff_hz=Summary.of([r.cutoff_hz for r in out]),
                            frf_cutoff_hz=Summary.of([r.frf_cutoff_hz for r in out]), frf=frf_data,
                            order=out[0].order, settings=settings)

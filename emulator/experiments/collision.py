@@ -150,6 +150,6 @@ def collision_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
     summary = {k: Summary.of([getattr(r, k) for r in out]) for k in _COLLISION_METRICS}
     settings = {"inside_rom": inside, "rom_m": plant.rom_m, "metrics": metrics.to_dict(),
                 "start": "at rest, xp = xa = 0, force mode with F_des from t = 0",
-                "rmse_window": [0.0, duration], "config": cfg.to_dict(), "gains": g}
+                "rmse_window": [0.0, duration], "config": emu.config.to_dict(), "gains": g}
     return CollisionResult(arch=arch, gap=float(gap), F_des=float(F_des), duration=float(duration),
                            runs=tuple(out), summary=summary, settings=settings, trace=trace)

@@ -180,5 +180,5 @@ def peg_in_hole_experiment(plant_z: AxisPlant, arch: str, gains: Mapping[str, An
                 "clearance": clearance, "offset_max": offset_max, "pitch": pitch, "speed": speed,
                 "catch_depth": catch_depth, "insert_depth": insert_depth, "timeout": timeout,
                 "lateral": "kinematic spiral, identical for all architectures", "axis": "z",
-                "config": cfg.to_dict(), "gains": g}
+                "config": emu.config.to_dict(), "gains": g}
     return PegResult(arch=arch, runs=tuple(out), summary=summary, settings=settings)

@@ -124,5 +124,5 @@ def trajectory_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any],
     summary = {k: Summary.of([getattr(r, k) for r in out])
                for k in ("max_force_error", "force_rmse", "xp_rmse", "overshoot")}
     settings = {"low": low, "high": high, "transition": transition, "hold": hold, "cycles": cycles,
-                "start": start, "duration": duration, "config": cfg.to_dict(), "gains": g}
+                "start": start, "duration": duration, "config": emu.config.to_dict(), "gains": g}
     return TrajectoryResult(arch=arch, runs=tuple(out), summary=summary, settings=settings, trace=trace)
