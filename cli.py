@@ -558,8 +558,9 @@ def tune_cmd(
     robot_period: Optional[float] = _robot_options()[0],
     robot_delay: Optional[float] = _robot_options()[1],
     min_delay_margin: Optional[float] = typer.Option(None, "--min-delay-margin", metavar="S",
-                                                     help="Delay margin every loop must keep on the sampled "
-                                                          "loop [s] (default: one robot period)."),
+                                                     help="Delay margin the macro loop must keep on the sampled "
+                                                          "loop [s] (default: one robot period; the micro loop: "
+                                                          "one controller period)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
@@ -616,9 +617,10 @@ def tune_cmd(
              + ", ".join(f"{k} {v:.3g}" for k, v in d["channel_norms"].items())
              + f"; F_ref = {r.weights.F_ref:g} N, F_norm = {r.weights.F_norm:g} N (scaling {r.weights.scaling})")
         if r.margins is not None:
-            echo(f"  margins on the sampled loop ({'stable' if r.margins.stable else 'UNSTABLE'}; required "
-                 f"delay margin {(r.min_delay_margin or 0) * 1e3:g} ms"
-                 + ("" if r.min_delay_margin is not None else ": none, tuned without the interface") + "):")
+            req = r.min_delay_margin
+            need = ("; required delay margin: none, tuned without the interface" if req is None else
+                    "; required delay margin " + ", ".join(f"{k} {req[k] * 1e3:g} ms" for k in r.margins.loops))
+            echo(f"  margins on the sampled loop ({'stable' if r.margins.stable else 'UNSTABLE'}{need}):")
             for loop, m in r.margins.loops.items():
                 echo(f"    {loop:5s}: gain {m.gain_db:.3g} dB, phase {m.phase_deg:.3g} deg, delay "
                      f"{m.delay_s * 1e3:.3g} ms, disk alpha {m.disk_alpha:.3g} "

@@ -188,7 +188,8 @@ def test_manual_lf_on_the_interface_model_keeps_a_robot_period_of_margin(ax):
     assert d["robot"]["period_s"] == 0.008 and d["robot"]["delay_s"] == 0.004 and d["robot"]["declared"]
     assert d["interface_model"]["sampled"] and d["interface_model"]["macro_delay_s"] == pytest.approx(0.008)
     assert d["margins_stable"] and set(d["margins"]) == {"macro", "micro"}
-    assert min(v["delay_s"] for v in d["margins"].values()) >= 0.008
+    assert d["margins"]["macro"]["delay_s"] >= 0.008 == d["min_delay_margin_s"]
+    assert d["margins"]["micro"]["delay_s"] >= 0.001 == d["min_delay_margin_micro_s"]
     assert max(d["interface_model"]["pade_error_deg"].values()) <= 1.0
     assert set(d["curves"]["loops"]["macro"]) == {"f_hz", "re", "im"}
     # the same recipe on the continuous model is unstable at this interface
@@ -209,7 +210,7 @@ def test_rb_hinf_with_the_interface_meets_the_delay_margin(ax):
     d = r.to_dict()
     assert r.stable and r.gamma < 1 and list(d["margins"]) == ["macro"]
     assert d["margins"]["macro"]["delay_s"] >= 0.008
-    assert d["min_delay_margin_s"] == 0.008
+    assert d["min_delay_margin_s"] == 0.008 and "min_delay_margin_micro_s" not in d
     # an unreachable requirement: exit 3, naming the loop
     with pytest.raises(InfeasibleError, match=r"the macro loop's delay margin .* is below the required 5e\+03 ms"):
         tune(ax, arch="rb", robot=rob, starts=1, warm_starts=1, rel_tol=0.25, min_delay_margin=5.0)
@@ -259,7 +260,7 @@ def test_cli_tune_reports_margins_and_the_interface(plant_file, tmp_path):
     r = RUNNER.invoke(app, ["tune", str(plant_file), "--arch", "lf", "--method", "manual", "--robot-period",
                             "0.008", "--robot-delay", "0.004", "--json", str(out), "-q"])
     assert r.exit_code == 0, r.output
-    assert "margins on the sampled loop (stable; required delay margin 8 ms)" in r.output
+    assert "margins on the sampled loop (stable; required delay margin macro 8 ms, micro 1 ms)" in r.output
     assert "robot interface: 8 ms period, 4 ms latency (from --robot-period/--robot-delay)" in r.output
     d = json.loads(out.read_text())
     assert d["robot"]["source"] == "--robot-period/--robot-delay"
@@ -273,3 +274,16 @@ def test_cli_unmet_delay_margin_exits_3_and_writes_nothing(plant_file, tmp_path)
     assert r.exit_code == 3, r.output
     assert "lf on axis x (manual): the macro loop's delay margin" in r.output
     assert not out.exists()
+
+
+def test_robust_margins_are_the_worst_variant_per_loop(ax):
+    from mmtool.tuning.margins import worst_margins
+
+    si = SampledInterface.of(RobotInterface(8e-3, 2e-3))
+    per = {"low": loop_margins(ax, "lf", LF_MANUAL, si, disk=False),
+           "high": loop_margins(ax.with_flexure("high"), "lf", LF_MANUAL, si, disk=False)}
+    w = worst_margins(per)
+    for loop in ("macro", "micro"):
+        assert w.loops[loop].delay_s == min(m.loops[loop].delay_s for m in per.values())
+    assert w.label in per and w.stable == all(m.stable for m in per.values())
+    assert w.spectral_radius == max(m.spectral_radius for m in per.values())

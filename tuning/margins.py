@@ -136,15 +136,17 @@ class Margins:
     def curves(self) -> dict[str, dict[str, list[float]]]:
         return {k: m.curve() for k, m in self.loops.items()}
 
-    def shortfall(self, min_delay_s: float) -> str | None:
-        """Why the margins miss ``min_delay_s`` (the first loop that does), or ``None``."""
+    def shortfall(self, min_delay_s: float | Mapping[str, float]) -> str | None:
+        """Why the margins miss the required delay margins [s] (one for every loop, or per loop
+        name), naming the first loop that does; ``None`` when they are met."""
         if not self.stable:
             return (f"the sampled loop with the robot interface is unstable (pole modulus "
                     f"{self.spectral_radius:.4g})")
         for k, m in self.loops.items():
-            if not m.delay_s >= min_delay_s:
+            need = min_delay_s.get(k, 0.0) if isinstance(min_delay_s, Mapping) else min_delay_s
+            if not m.delay_s >= need:
                 return (f"the {k} loop's delay margin {m.delay_s * 1e3:.3g} ms is below the required "
-                        f"{min_delay_s * 1e3:.3g} ms")
+                        f"{need * 1e3:.3g} ms")
         return None
 
 

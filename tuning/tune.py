@@ -79,8 +79,10 @@ class TuneResult:
     margins : Margins or None
         Stability margins on the sampled loop with the interface (worst over the variants
         when robust; JSON ``"margins"``).
-    min_delay_margin : float or None
-        The delay margin the design was required to meet [s].
+    min_delay_margin : dict or None
+        The delay margin each loop was required to meet [s]: ``"macro"`` (the loop through
+        the robot interface: ``--min-delay-margin``, default one robot period) and
+        ``"micro"`` (one controller period); ``None``: not required.
     pade_error_deg : dict
         Per delayed command, the Padé approximant's largest phase error at its loop's
         crossovers [deg].
@@ -107,7 +109,7 @@ class TuneResult:
     interface: SampledInterface | None = None
     lag: CommandLag | None = None
     margins: Margins | None = None
-    min_delay_margin: float | None = None
+    min_delay_margin: dict[str, float] | None = None
     pade_error_deg: dict[str, float] | None = None
 
     @property
@@ -170,7 +172,10 @@ class TuneResult:
             d["margins_spectral_radius"] = self.margins.spectral_radius
             if self.margins.label is not None:
                 d["margins_worst_variant"] = self.margins.label
-            d["min_delay_margin_s"] = self.min_delay_margin
+            req = self.min_delay_margin or {}
+            d["min_delay_margin_s"] = req.get("macro")
+            if "micro" in self.margins.loops:
+                d["min_delay_margin_micro_s"] = req.get("micro")
         if self.curves is not None:
             d["curves"] = self.curves.to_dict()
             if self.margins is not None and all(m.f_hz.size for m in self.margins.loops.values()):
@@ -223,8 +228,9 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     controller_rate_hz : float, optional
         Rate of the real-time controller [Hz] (default ``export_rate_hz``, else 1 kHz).
     min_delay_margin : float, optional
-        Delay margin every loop must have on the sampled loop [s] (default: one robot period);
-        the weight loop only accepts designs that meet it.
+        Delay margin the macro loop (through the robot interface) must keep on the sampled
+        loop [s] (default: one robot period); the micro loop must keep one controller period.
+        The weight loop only accepts designs that meet both (docs/tuning.md section 9).
     model_interface : bool
         ``True`` (default): the synthesis model has the interface's command delays
         (docs/tuning.md section 9); ``False``: the continuous model without them (the
@@ -281,7 +287,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
                           f"(got {len(variants)} model); identify per position (mmtool identify MANIFEST) or drop --robust")
     notes: list[str] = [iface.describe()]
     models = [("nominal", ax)] + ([] if not robust else variants)
-    required = min_dm if model_interface else None
+    required = {"macro": min_dm, "micro": iface.controller_period} if model_interface else None
 
     def margins_of(gains: dict[str, float], disk: bool) -> Margins:
         per = {label: loop_margins(a, arch, gains, iface, disk=disk) for label, a in models}
@@ -310,7 +316,8 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         why = margins.shortfall(required)
         if why:
             raise InfeasibleError(f"{arch} on axis {axis} ({method}): {why} (--min-delay-margin "
-                                  f"{required * 1e3:g} ms, default one robot period); "
+                                  f"{required['macro'] * 1e3:g} ms for the macro loop, default one robot "
+                                  f"period; one controller period for the micro loop); "
                                   + ("lower the recipe's overshoot targets or use --method hinf"
                                      if method == "manual" else "relax the weights or --min-delay-margin"))
     elif not margins.stable:
