@@ -8,8 +8,9 @@ architecture:
   bandwidth, and its delay margins and stability on the sampled loop AT the interface;
 - the design tuned WITH it: gains, bandwidth, gamma, the margins per loop;
 
-then runs every experiment (bandwidth, both collisions, trajectory, peg-in-hole) at that
-interface with the designs tuned with it, and says whether each completed.  docs/tuning.md
+then runs every experiment (bandwidth, both collisions, trajectory, peg-in-hole; the paper's
+repetitions) at that interface with the designs tuned with it, and prints the comparison
+table (unified / lf / rb), or the divergence that stopped it.  docs/tuning.md
 section 9 quotes its table.
 
     .venv/bin/python benchmarks/robot_interface.py [--interfaces plant 4/8 8/16] [--no-experiments] [--quick]
@@ -78,17 +79,18 @@ def main() -> None:
                                                                                     robots[a].delay_s)
                   for a in ("x", "z")}
         gains = {arch: {a: dict(r.gains) for a, r in per.items()} for arch, per in tuned.items()}
-        for kind in EXPERIMENTS:
-            for arch in PAPER_NAMES:
-                t0 = time.perf_counter()
-                try:
-                    run_experiments(plants, {arch: gains[arch]}, kinds=(kind,), axis="x", runs=1,
-                                    config=DEFAULT_CONFIG, quick=args.quick)
-                    verdict = "completed"
-                except MMToolError as e:
-                    verdict = f"FAILED: {e}"
-                print(f"  {kind:12s} {arch:8s} {verdict} ({time.perf_counter() - t0:.1f} s)", flush=True)
-
+        t0 = time.perf_counter()
+        try:
+            out = run_experiments(plants, gains, kinds=EXPERIMENTS, axis="x", config=DEFAULT_CONFIG,
+                                  quick=args.quick)
+        except MMToolError as e:
+            print(f"  experiments FAILED: {e}")
+            continue
+        print(f"  every experiment completed for {', '.join(PAPER_NAMES)} at this interface "
+              f"({time.perf_counter() - t0:.0f} s; the paper's repetitions):")
+        for row in out["table"].rows:
+            vals = " / ".join("-" if row.values.get(a) is None else f"{row.values[a]:.4g}" for a in PAPER_NAMES)
+            print(f"    {row.experiment:18s} {row.label + ' [' + row.unit + ']':30s} {vals}")
 
 if __name__ == "__main__":
     main()
