@@ -55,6 +55,7 @@ import numpy as np
 from ..errors import ConvergenceError, DataError, OptionError
 from ..progress import report
 from .constraint import LinearConstraint, _constraint_basis
+from .fractional_delay import check_delay, delayed_bank, lsim_delayed
 from .experiment import Experiment, _fingerprint
 from .normal_equations import _accumulate, _blocks, _solve
 from .offsets import _check_offset, _nuisance_fit, _Prepared, _remove_note
@@ -127,14 +128,20 @@ def _excitation_hint(n: int, m: int) -> str:
             f"lower order")
 
 
+def _input_bank(bank, den: np.ndarray, dt: float, intersample: str, delay: float):
+    """The prefilter bank for the input: ``bank`` itself, or with the input delayed by ``delay``
+    [s] (exact under the hold, :mod:`mmtool.sysid.fractional_delay`); ``y`` keeps ``bank``."""
+    return bank if delay == 0.0 else delayed_bank(den, dt, intersample, delay)
+
+
 # ----------------------------------------------------------------------------- LS-SVF start
 def _ls_svf_start(prep: _Prepared, n: int, m: int, lam: float, intersample: str, cons_theta,
-                  names: str, *, auto: bool):
+                  names: str, *, auto: bool, delay: float = 0.0):
     """LS-SVF start; with an automatic ``lambda`` a singular start is retried with ``lambda``
     4x, 1/4x and 16x before the DataError (a badly placed SVF pole is not the data's fault).
     Returns ``(theta, cov_unit, lam_used)``."""
     try:
-        return (*_ls_svf_core(prep, n, m, lam, intersample, cons_theta, names), lam)
+        return (*_ls_svf_core(prep, n, m, lam, intersample, cons_theta, names, delay), lam)
     except DataError as first:
         if not auto:
             raise
@@ -144,14 +151,14 @@ def _ls_svf_start(prep: _Prepared, n: int, m: int, lam: float, intersample: str,
             if lam2 >= math.pi / dtmin:
                 continue
             try:
-                return (*_ls_svf_core(prep, n, m, lam2, intersample, cons_theta, names), lam2)
+                return (*_ls_svf_core(prep, n, m, lam2, intersample, cons_theta, names, delay), lam2)
             except DataError:
                 continue
         raise first
 
 
 def _ls_svf_core(prep: _Prepared, n: int, m: int, lam: float, intersample: str, cons_theta,
-                 names: str):
+                 names: str, delay: float = 0.0):
     p = n + m + 1
     # nuisance regressors in the start: [s^k/L]_d step (k=0..n) and for drift also [1/L]_d ramp
     k_start = {"estimate": n + 1, "estimate+drift": n + 2}.get(prep.offset, 0)
@@ -163,7 +170,7 @@ def _ls_svf_core(prep: _Prepared, n: int, m: int, lam: float, intersample: str, 
         # better approximation; the iterations then use the exact-fixed-point filtering.
         ybank = bank if intersample == "foh" else _filter_bank(Lden, exp.dt, "foh")
         yf = apply_bank(ybank, prep.y[e])
-        uf = apply_bank(bank, prep.u[e], range(m + 1))
+        uf = apply_bank(_input_bank(bank, Lden, exp.dt, intersample, delay), prep.u[e], range(m + 1))
         cols = [-yf[k] for k in range(n - 1, -1, -1)] + [uf[k] for k in range(m, -1, -1)]
         if k_start:
             one = np.ones(exp.n_samples)
@@ -185,7 +192,7 @@ def _ls_svf_core(prep: _Prepared, n: int, m: int, lam: float, intersample: str, 
 
 # ----------------------------------------------------------------------------- SRIVC pass
 def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample: str,
-                nuis: np.ndarray | None = None, *, need_solve: bool = True):
+                nuis: np.ndarray | None = None, *, need_solve: bool = True, delay: float = 0.0):
     """One pass with the prefilter from ``theta``: per-experiment normal-equation blocks.
 
     ``nuis`` (shape (n_exp, k_off)) holds the current offset (and drift) estimates; they are
@@ -200,7 +207,7 @@ def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample:
     xhat_all = []
     for e, exp in enumerate(prep.exps):
         bank = _filter_bank(fden, exp.dt, intersample)
-        uf = apply_bank(bank, prep.u[e], range(m + 1))
+        uf = apply_bank(_input_bank(bank, fden, exp.dt, intersample, delay), prep.u[e], range(m + 1))
         # auxiliary model output x_hat = B/A_f u = sum_j b_j [s^(m-j)/A_f] u
         xhat = np.zeros(exp.n_samples)
         for j in range(m + 1):
@@ -263,7 +270,7 @@ def _validate_common(data, n, m, intersample, offset, constraint, lambda_svf):
 
 
 def _make_result(prep, exps, theta, cov_theta, nuis_std, offs, drs, sigma2, loss, iters, converged,
-                 message, intersample, offset, method, lam, n, m, condition=float("nan")):
+                 message, intersample, offset, method, lam, n, m, condition=float("nan"), delay=0.0):
     k = len(exps)
     if offset == "remove":
         offs_rep = tuple(prep.ymean)
@@ -277,7 +284,7 @@ def _make_result(prep, exps, theta, cov_theta, nuis_std, offs, drs, sigma2, loss
         converged=bool(converged), message=message, loss=float(loss), n_samples=int(prep.N),
         offset_std=ostd, drifts=tuple(float(d) for d in drs) if offset == "estimate+drift" else (),
         drift_std=dstd, input_means=tuple(prep.umean), intersample=intersample, offset=offset,
-        method=method, lambda_svf=float(lam), n=n, m=m, condition=float(condition),
+        method=method, lambda_svf=float(lam), n=n, m=m, condition=float(condition), delay=float(delay),
         _fingerprints=tuple(_fingerprint(e) for e in exps))
 
 
@@ -338,7 +345,7 @@ def ls_svf(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersamp
 def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersample: str = "zoh",
           constraint: LinearConstraint | None = None, offset: str = "estimate",
           den0: np.ndarray | None = None, max_iter: int = 50, tol: float = 1e-10,
-          lambda_svf: float | None = None, progress=None) -> SrivcResult:
+          lambda_svf: float | None = None, progress=None, delay: float = 0.0) -> SrivcResult:
     """Identify ``B(s)/A(s)`` from sampled data with the simplified refined IV method (SRIVC).
 
     Parameters
@@ -366,6 +373,11 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         SVF pole of the LS start [rad/s]; default the rms frequency of the output.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    delay : float
+        Known input delay [s] >= 0, shared by the experiments: the model is
+        ``B(s)/A(s) e^(-delay s)``, simulated exactly under the hold (whole and fractional
+        samples, :mod:`mmtool.sysid.fractional_delay`); 0 (default) is the plain model.
+        Estimating it: :func:`mmtool.sysid.delay.srivc_delay`.
 
     Returns
     -------
@@ -401,6 +413,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         raise OptionError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
     if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not (0 < tol < 1):
         raise OptionError(f"tol: expected a relative tolerance in (0, 1), got {tol!r}")
+    delay = check_delay(delay)
     names = _names(exps)
     p = n + m + 1
     P = p + prep.k_off * len(exps)
@@ -423,7 +436,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         fden, _ = _stabilize(np.r_[1.0, theta[:n]], prep.t_max)
         blocks = []
         for e, exp in enumerate(exps):
-            bank = _filter_bank(fden, exp.dt, intersample)
+            bank = _input_bank(_filter_bank(fden, exp.dt, intersample), fden, exp.dt, intersample, delay)
             ucols = (apply_bank(bank, prep.u[e], range(m, -1, -1))
                      + ([None] if prep.k_off >= 1 else [])
                      + ([prep.t[e]] if prep.k_off == 2 else []))
@@ -445,7 +458,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         theta[n:] = psi_b[:m + 1]
     else:
         theta, _, lam = _ls_svf_start(prep, n, m, lam, intersample, cons, names,
-                                      auto=lambda_svf is None)
+                                      auto=lambda_svf is None, delay=delay)
 
     ws = lam  # frequency scale of the change measure: the data bandwidth (SVF pole)
     converged = False
@@ -457,13 +470,13 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     message = ""
     nuis = np.zeros((len(exps), prep.k_off))
     if prep.k_off:
-        _, xh0, _ = _srivc_pass(prep, theta, n, m, intersample, need_solve=False)
+        _, xh0, _ = _srivc_pass(prep, theta, n, m, intersample, need_solve=False, delay=delay)
         o0, d0_, _ = _nuisance_fit(prep, xh0)
         nuis[:, 0] = o0
         if prep.k_off == 2:
             nuis[:, 1] = d0_
     for it in range(1, int(max_iter) + 1):
-        blocks, _, reflected = _srivc_pass(prep, theta, n, m, intersample, nuis)
+        blocks, _, reflected = _srivc_pass(prep, theta, n, m, intersample, nuis, delay=delay)
         reflected_any |= reflected
         R, r, Pm, sq = _accumulate(blocks, p, prep.k_off, len(exps))
         scale = np.sqrt(np.where(sq > 0, sq, 1.0))
@@ -513,7 +526,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     message += _remove_note(prep)
 
     # final auxiliary model, offsets, residual variance, covariance at the final estimate
-    blocks, xhat_all, reflected = _srivc_pass(prep, theta, n, m, intersample, nuis)
+    blocks, xhat_all, reflected = _srivc_pass(prep, theta, n, m, intersample, nuis, delay=delay)
     R, r, Pm, sq = _accumulate(blocks, p, prep.k_off, len(exps))
     scale = np.sqrt(np.where(sq > 0, sq, 1.0))
     try:
@@ -527,7 +540,7 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         offs, drs, ss = _nuisance_fit(prep, xhat_all)
     else:
         # x_hat above used the reflected filter; simulate the estimated model itself instead
-        xh = [lsim_ct(theta[n:], den, prep.u[e], ex.dt, intersample=intersample)
+        xh = [lsim_delayed(theta[n:], den, prep.u[e], ex.dt, intersample=intersample, delay=delay)
               for e, ex in enumerate(exps)]
         offs, drs, ss = _nuisance_fit(prep, xh)
         message += _stability_note(den, lam)
@@ -542,4 +555,4 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     report(progress, "srivc", iters, iters)
     return _make_result(prep, exps, theta, cov_theta, nuis_std, offs, drs, sigma2, ss / prep.N,
                         iters, converged, message, intersample, offset, "srivc", lam, n, m,
-                        1.0 / rcond_it if rcond_it > 0 else float("inf"))
+                        1.0 / rcond_it if rcond_it > 0 else float("inf"), delay=delay)

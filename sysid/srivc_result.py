@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import DataError, OptionError
 from .experiment import Experiment, _fingerprint
 from .offsets import _line_fit
-from .simulate import lsim_ct
+from .fractional_delay import lsim_delayed
 
 __all__ = ["SrivcResult"]
 
@@ -52,6 +52,8 @@ class SrivcResult:
         Options used; ``method`` is ``"srivc"`` or ``"ls-svf"``.
     lambda_svf : float
         SVF pole of the start [rad/s].
+    delay : float
+        Input delay of the model ``B(s)/A(s) e^(-delay s)`` [s] (0: none), given to the fit.
     condition : float
         Condition number of the column-scaled normal equations of the last iteration; the
         round-off limit on the relative accuracy of ``theta`` is about ``eps * condition``.
@@ -81,6 +83,7 @@ class SrivcResult:
     n: int = 0
     m: int = 0
     condition: float = float("nan")
+    delay: float = 0.0
     _fingerprints: tuple = field(default=(), repr=False, compare=False)
 
     @property
@@ -132,15 +135,17 @@ class SrivcResult:
         t = np.arange(exp.n_samples) * exp.dt
         if i is not None:
             ubar = self.input_means[i] if self.input_means else 0.0
-            x = lsim_ct(self.num, self.den, exp.u - ubar, exp.dt, intersample=self.intersample)
+            x = lsim_delayed(self.num, self.den, exp.u - ubar, exp.dt, intersample=self.intersample,
+                             delay=self.delay)
             x = x + self.offsets[i]
             if self.drifts:
                 x = x + self.drifts[i] * t
             return x
         if self.offset == "remove":
-            x = lsim_ct(self.num, self.den, exp.u - exp.u.mean(), exp.dt, intersample=self.intersample)
+            x = lsim_delayed(self.num, self.den, exp.u - exp.u.mean(), exp.dt, intersample=self.intersample,
+                             delay=self.delay)
             return x + exp.y.mean()
-        x = lsim_ct(self.num, self.den, exp.u, exp.dt, intersample=self.intersample)
+        x = lsim_delayed(self.num, self.den, exp.u, exp.dt, intersample=self.intersample, delay=self.delay)
         if self.offset == "none":
             return x
         c0, c1 = _line_fit(exp.y - x, t, drift=self.offset == "estimate+drift")
@@ -157,4 +162,5 @@ class SrivcResult:
             "iterations": self.iterations, "converged": self.converged, "message": self.message,
             "loss": self.loss, "n_samples": self.n_samples, "intersample": self.intersample,
             "offset": self.offset, "lambda_svf": self.lambda_svf, "condition": self.condition,
+            **({"delay": self.delay} if self.delay else {}),
         }
