@@ -19,7 +19,7 @@ from ..models import Environment, Flexure, LowPass2
 from .arguments import _experiments
 from .experiment import Experiment
 from .metrics import FitMetrics, combine, fit_metrics
-from .simulate import lsim_ct
+from .fractional_delay import lsim_delayed
 
 __all__ = ["Parameter", "IdentResult"]
 
@@ -81,7 +81,8 @@ class IdentResult:
     model : str
         ``"lowpass2"``, ``"flexure"`` or ``"stiffness"``.
     params : mapping str -> Parameter
-        lowpass2: ``K``, ``zeta``, ``wc`` [rad/s], ``fc_hz`` [Hz]; flexure: ``m`` [kg],
+        lowpass2: ``K``, ``zeta``, ``wc`` [rad/s], ``fc_hz`` [Hz] (and ``delay_s`` [s] when fitted
+        with an input delay); flexure: ``m`` [kg],
         ``c`` [N s/m], ``k`` [N/m]; stiffness: ``k_env`` [N/m], ``F0`` [N].
     metrics : FitMetrics
         Simulation metrics (zero initial state) pooled over all experiments.
@@ -196,7 +197,8 @@ class IdentResult:
             raise OptionError(f"simulate: expected an Experiment, got {type(exp).__name__}")
         num, den = self.num_den()
         u = exp.u - exp.u.mean() if (self.offset == "remove" and offset is None) else exp.u
-        x = lsim_ct(num, den, u, exp.dt, intersample=self.intersample)
+        delay = self.params["delay_s"].value if "delay_s" in self.params else 0.0
+        x = lsim_delayed(num, den, u, exp.dt, intersample=self.intersample, delay=delay)
         if offset is not None:
             return x + float(offset)
         if self.offset == "none":

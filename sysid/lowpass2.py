@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import ConvergenceError, OptionError
 from ..progress import Progress, report
 from .arguments import _choice, _experiments, _name
+from .delay import check_delay_option, srivc_delay
 from .delta_method import _delta, _srivc_cov
 from .excitation_check import _band_warning, check_excitation
 from .experiment import Experiment
@@ -45,7 +46,8 @@ _TWO_PI = 2.0 * math.pi
 
 def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | None = None,
                       intersample: str = "zoh", offset: str = "estimate",
-                      max_iter: int = 50, progress: Progress | None = None) -> IdentResult:
+                      max_iter: int = 50, progress: Progress | None = None,
+                      delay: float | str | None = None, max_delay: float | None = None) -> IdentResult:
     """Identify ``K wc^2 / (s^2 + 2 zeta wc s + wc^2)`` from one or several experiments.
 
     Parameters
@@ -65,11 +67,21 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         Maximum SRIVC iterations.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    delay : None, float or "auto"
+        Input delay of the model ``... e^(-delay s)``: None or 0 (none, the plain fit), a known
+        delay [s], or ``"auto"``: estimated jointly with the SRIVC fit, one delay for all
+        experiments (:mod:`mmtool.sysid.delay`; ``docs/identification.md``).
+    max_delay : float, optional
+        Upper end of the delay search [s] for ``delay="auto"``; default
+        ``min(0.1 s, 10 % of the shortest record)``.
 
     Returns
     -------
     IdentResult
-        ``params``: ``K`` [-], ``zeta`` [-] (``fixed`` if given), ``wc`` [rad/s], ``fc_hz`` [Hz].
+        ``params``: ``K`` [-], ``zeta`` [-] (``fixed`` if given), ``wc`` [rad/s], ``fc_hz`` [Hz],
+        and with a delay ``delay_s`` [s] (``fixed`` if given; with ``"auto"`` its std from the
+        Gauss-Newton Jacobian, and the std of ``K``, ``zeta``, ``wc`` then include the delay's
+        uncertainty).  The metrics are those of the delayed model.
         With ``zeta`` free the standard deviations come from the SRIVC covariance by the
         delta method; with ``zeta`` fixed from the output-error Jacobian.  Both assume
         white output noise and are optimistic for coloured noise.
@@ -81,17 +93,28 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
     OptionError
         Bad ``zeta``, ``intersample`` or ``offset``.
     ConvergenceError
-        The SRIVC estimate is not a stable second-order low-pass (``a1, a2 <= 0``).
+        The SRIVC estimate is not a stable second-order low-pass (``a1, a2 <= 0``), or the
+        delay search finds no minimum inside ``0 .. max_delay``.
     """
     _choice(intersample, INTERSAMPLE, "intersample")
     _choice(offset, OFFSET_MODES, "offset")
     if zeta is not None and not (isinstance(zeta, (int, float)) and math.isfinite(zeta) and 0 < zeta <= 100):
         raise OptionError(f"--zeta: the damping ratio must be <= 100 (beyond, the poles are 4e4 apart: not a "
                           f"second-order loop) and a finite number > 0, got {zeta!r}; omit it to estimate zeta")
+    delay = check_delay_option(delay, "delay")
     exps = _experiments(data, "lowpass2")
     infos = [check_excitation(e, 3, model="lowpass2", index=i) for i, e in enumerate(exps)]
-    res = srivc(exps, n=2, m=0, intersample=intersample, offset=offset, max_iter=max_iter,
-                progress=progress)
+    est = None
+    if delay == "auto":
+        est = srivc_delay(exps, n=2, m=0, intersample=intersample, offset=offset, max_delay=max_delay,
+                          max_iter=max_iter, progress=progress)
+        res = est.res
+    elif delay is not None:
+        res = srivc(exps, n=2, m=0, intersample=intersample, offset=offset, max_iter=max_iter,
+                    progress=progress, delay=delay)
+    else:
+        res = srivc(exps, n=2, m=0, intersample=intersample, offset=offset, max_iter=max_iter,
+                    progress=progress)
     names = ", ".join(_name(e, i) for i, e in enumerate(exps))
     _finite_srivc(res, "lowpass2", names)
     a1, a2, b0 = (float(v) for v in res.theta[:3])
@@ -105,7 +128,8 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         warnings.append(f"SRIVC did not converge: {res.message}")
     wc0 = math.sqrt(a2)
     if zeta is None:
-        cov = _srivc_cov(res, 3)
+        # with an estimated delay: the Gauss-Newton covariance of [a1, a2, b0] with the delay free
+        cov = _srivc_cov(res, 3) if est is None else est.cov[:3, :3]
         zeta_hat = a1 / (2.0 * wc0)
         K = b0 / a2
         std = _delta(cov, {
@@ -122,7 +146,7 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
     else:
         report(progress, "output-error refinement", 0, None)
         oe = _oe_lowpass2(exps, float(zeta), K0=b0 / a2, wc0=wc0, res=res,
-                          intersample=intersample, offset=offset)
+                          intersample=intersample, offset=offset, delay=res.delay)
         report(progress, "output-error refinement", 1, 1)
         params = _lowpass2_params(oe["K"], float(zeta), oe["wc"], oe["std"], zeta_fixed=True)
         per = oe["per"]
@@ -136,6 +160,14 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
             warnings.append("wc ended on its lower bound: the data do not determine the cut-off frequency")
         info = {"theta": [a1, a2, b0], "srivc_iterations": res.iterations, "oe_nfev": oe["nfev"],
                 "zeta_free": a1 / (2.0 * wc0)}
+    if delay is not None:
+        params["delay_s"] = _delay_param(res.delay, est)
+        info["delay"] = est.to_dict() if est is not None else {"delay_s": res.delay, "fixed": True}
+        message += (f"; input delay {res.delay:.6g} s given" if est is None else
+                    f"; input delay {est.delay * 1e3:.4g} +/- {est.std * 1e3:.2g} ms estimated "
+                    f"(search over 0 .. {est.max_delay:g} s, {est.evaluations} SRIVC runs)")
+        if est is not None and params["delay_s"].at_bound:
+            warnings.append("the input delay ended on 0 (its lower bound): the data show no delay")
     if params["K"].value < 0:
         warnings.append(f"K = {params['K'].value:.4g} is negative: the output moves against the input; "
                         f"check the sign convention and the input/output columns")
@@ -145,6 +177,12 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
                        iterations=int(iterations), converged=bool(converged), message=message,
                        intersample=intersample, offset=offset, warnings=tuple(warnings),
                        offsets=offsets, method=method, info=info)
+
+
+def _delay_param(tau: float, est) -> Parameter:
+    if est is None:
+        return Parameter("delay_s", tau, 0.0, "s", fixed=True, bounds=(0.0, _INF))
+    return Parameter("delay_s", est.delay, est.std, "s", bounds=(0.0, est.max_delay))
 
 
 def _lowpass2_params(K: float, zeta: float, wc: float, std: Mapping[str, float], *,

@@ -15,7 +15,7 @@ import numpy as np
 
 from .experiment import Experiment
 from .metrics import fit_metrics
-from .simulate import lsim_ct
+from .fractional_delay import lsim_delayed
 
 __all__: list[str] = []  # internal to mmtool.sysid.lowpass2
 
@@ -28,14 +28,15 @@ def _prepared(e: Experiment, offset: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _oe_lowpass2(exps: Sequence[Experiment], zeta: float, *, K0: float, wc0: float, res,
-                 intersample: str, offset: str) -> dict[str, Any]:
+                 intersample: str, offset: str, delay: float = 0.0) -> dict[str, Any]:
     """Output-error fit of ``K wc^2/(s^2 + 2 zeta wc s + wc^2)`` (+ offsets, drifts) with ``zeta`` fixed.
 
     Residuals ``y_i - K g_i(wc) - o_i (- d_i t)`` of every experiment, each simulated from a
     zero initial state and stacked (never concatenated before simulation).  The Jacobian
     uses the exact sensitivity ``d/dwc [wc^2 / D] = (2 wc s^2 + 2 zeta wc^2 s) / D^2``
     simulated under the same intersample rule, i.e. the derivative of the discretized
-    simulation itself.  Started from the SRIVC estimate (``res``).
+    simulation itself.  Started from the SRIVC estimate (``res``).  ``delay`` [s]: a known
+    input delay (exact under the hold, :mod:`mmtool.sysid.fractional_delay`).
     """
     from scipy.optimize import least_squares
 
@@ -54,7 +55,7 @@ def _oe_lowpass2(exps: Sequence[Experiment], zeta: float, *, K0: float, wc0: flo
         if cache.get("key") != key:
             w = float(x[1])
             den = np.array([1.0, 2.0 * zeta * w, w * w])
-            cache["g"] = [lsim_ct(np.array([w * w]), den, u, e.dt, intersample=intersample)
+            cache["g"] = [lsim_delayed(np.array([w * w]), den, u, e.dt, intersample=intersample, delay=delay)
                           for u, e in zip(us, exps)]
             cache["key"] = key
         return cache["g"]
@@ -84,7 +85,8 @@ def _oe_lowpass2(exps: Sequence[Experiment], zeta: float, *, K0: float, wc0: flo
         for i in range(n_exp):
             sl = slice(idx[i], idx[i + 1])
             J[sl, 0] = -g[i]
-            J[sl, 1] = -x[0] * lsim_ct(num_s, den2, us[i], exps[i].dt, intersample=intersample)
+            J[sl, 1] = -x[0] * lsim_delayed(num_s, den2, us[i], exps[i].dt, intersample=intersample,
+                                            delay=delay)
             if k_nu:
                 J[sl, 2 + k_nu * i] = -1.0
             if k_nu == 2:
