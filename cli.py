@@ -278,7 +278,8 @@ def _frf_check(result: Any, exps: list[Any]) -> list[dict]:
     for e in exps:
         try:
             est = frf(e.u, e.y, dt=e.dt, name=e.name)
-            c = compare_frf(est, result.num_den(), min_coherence=0.9, intersample=result.intersample)
+            c = compare_frf(est, result.num_den(), min_coherence=0.9, intersample=result.intersample,
+                            delay=result.params["delay_s"].value if "delay_s" in result.params else 0.0)
         except DataError as err:
             echo(f"  FRF check of {e.name}: not available ({str(err).split(': ', 1)[-1]})")
             out.append({"experiment": e.name, "available": False, "reason": str(err)})
@@ -313,16 +314,34 @@ def identify_lowpass2_cmd(
     intersample: str = typer.Option("zoh", "--intersample", help="zoh (held command) | foh."),
     offset: str = typer.Option("estimate", "--offset", help="Output offsets: estimate | estimate+drift | remove | none."),
     resample: bool = typer.Option(False, "--resample", help=_RESAMPLE_HELP),
+    delay: Optional[str] = typer.Option(
+        None, "--delay", metavar="auto|SECONDS",
+        help="Input delay of the model: auto (estimated with the fit, e.g. a robot's latency) or a known "
+             "delay in seconds; default none."),
+    max_delay: Optional[float] = typer.Option(
+        None, "--max-delay", metavar="S",
+        help="Upper end of the --delay auto search [s] (default min(0.1 s, 10 % of the shortest record))."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
 ) -> None:
-    """Identify K wc^2 / (s^2 + 2 zeta wc s + wc^2) (macro or micro active side)."""
+    """Identify K wc^2 / (s^2 + 2 zeta wc s + wc^2) (macro or micro active side), optionally with an
+    input delay (--delay)."""
+    import math
+
+    from .errors import OptionError
+    from .sysid.delay import check_delay_option
     from .sysid.lowpass2 import identify_lowpass2
 
+    delay_v = check_delay_option(delay, "--delay")
+    if max_delay is not None and delay_v != "auto":
+        raise OptionError(f"--max-delay: only used with --delay auto (the delay search), got --max-delay "
+                          f"{max_delay:g} with --delay {delay or 'none'}; add --delay auto or drop --max-delay")
+    if max_delay is not None and not (math.isfinite(max_delay) and max_delay > 0):
+        raise OptionError(f"--max-delay: expected a finite search range > 0 s, got {max_delay!r}; e.g. 0.1")
     exps, data, notes = _load_experiments(files, input=input, output=output, time=time, rate=rate,
                                           resample=resample)
     with progress_renderer() as cb:
         res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
-                                offset=offset, progress=cb)
+                                offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
     _render_ident(res, _what(files, f"input {input!r}, output {output!r}"), notes)
     _write_ident_json(json_out, res, data, notes, _frf_check(res, exps))
 

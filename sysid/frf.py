@@ -235,7 +235,8 @@ class FrfComparison:
 
 
 def compare_frf(est: FrfResult, model: Any, *, min_coherence: float = 0.9,
-                band_hz: tuple[float, float] | None = None, intersample: str = "zoh") -> FrfComparison:
+                band_hz: tuple[float, float] | None = None, intersample: str = "zoh",
+                delay: float = 0.0) -> FrfComparison:
     """Magnitude and phase error of ``model`` against the estimate over the coherent band.
 
     Parameters
@@ -250,6 +251,8 @@ def compare_frf(est: FrfResult, model: Any, *, min_coherence: float = 0.9,
         Further restrict to ``[f_lo, f_hi]`` [Hz] (e.g. the excited band of a chirp).
     intersample : {"zoh", "foh", "none"}
         How the model is discretized before comparison (see :func:`model_response`).
+    delay : float, default 0
+        Input delay of the model [s]: its response is multiplied by ``exp(-j 2 pi f delay)``.
 
     Raises
     ------
@@ -271,6 +274,8 @@ def compare_frf(est: FrfResult, model: Any, *, min_coherence: float = 0.9,
                         f"there or the output is noise: lower min_coherence or use a better excitation")
     f = est.f_hz[mask]
     G = model_response(model, f, dt=est.dt, intersample=intersample)
+    if delay:
+        G = G * np.exp(-2j * np.pi * f * delay)
     ratio = est.H[mask] / G
     mag = np.abs(20.0 * np.log10(np.abs(ratio)))
     ph = np.abs(np.degrees(np.angle(ratio)))
