@@ -162,7 +162,8 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
                 "zeta_free": a1 / (2.0 * wc0)}
     if delay is not None:
         params["delay_s"] = _delay_param(res.delay, est)
-        info["delay"] = est.to_dict() if est is not None else {"delay_s": res.delay, "fixed": True}
+        info["delay"] = (est.to_dict() if est is not None else
+                         {"delay_s": res.delay, "fixed": True, "dt": max(e.dt for e in exps)})
         message += (f"; input delay {res.delay:.6g} s given" if est is None else
                     f"; input delay {est.delay * 1e3:.4g} +/- {est.std * 1e3:.2g} ms estimated "
                     f"(search over 0 .. {est.max_delay:g} s, {est.evaluations} SRIVC runs)")

@@ -40,7 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import MMToolError, OptionError, PlantError
-from ..models import ROM_M, V_MAX, AxisPlant, Environment, Flexure, LowPass2, Plant
+from ..models import ROM_M, V_MAX, AxisPlant, Environment, Flexure, LowPass2, Plant, RobotInterface
 from ..progress import Progress, report
 
 __all__ = ["DatasetSpec", "ExpectSpec", "Manifest", "read_manifest", "CheckOutcome", "GroupSummary",
@@ -50,16 +50,18 @@ __all__ = ["DatasetSpec", "ExpectSpec", "Manifest", "read_manifest", "CheckOutco
 
 MODELS = ("lowpass2", "flexure", "stiffness")
 ROLES = {"macro": "lowpass2", "micro_active": "lowpass2", "flexure": "flexure", "env": "stiffness"}
-PARAMS = {"lowpass2": ("K", "zeta", "fc_hz", "wc"), "flexure": ("m", "c", "k"), "stiffness": ("k_env", "F0")}
+PARAMS = {"lowpass2": ("K", "zeta", "fc_hz", "wc", "delay_s"), "flexure": ("m", "c", "k"), "stiffness": ("k_env", "F0")}
 METRICS = ("fit_percent", "mse", "r2")
 PLANT_KEYS = {"lowpass2": ("K", "zeta", "fc_hz"), "flexure": ("m", "c", "k"), "stiffness": ("k_env",)}
 
 _SETUP_KEYS = {"name": str, "description": str, "emulated": bool, "truth": str, "default_flexure": str,
-               "intersample": str, "offset": str, "rom_m": float, "v_max": float}
+               "intersample": str, "offset": str, "rom_m": float, "v_max": float,
+               "robot_period_s": float, "robot_delay_s": float, "axes": dict}
+_ROBOT_KEYS = ("robot_period_s", "robot_delay_s")
 _COMMON = ("id", "model", "axis", "role", "file", "time", "rate_hz", "location", "repetition", "variant",
            "intersample", "offset", "resample", "description")
 _DATASET_KEYS = {
-    "lowpass2": _COMMON + ("input", "output", "zeta"),
+    "lowpass2": _COMMON + ("input", "output", "zeta", "delay"),
     "flexure": _COMMON + ("input", "output", "k_env", "k_env_from", "mass"),
     "stiffness": _COMMON + ("force", "position"),
 }
@@ -84,6 +86,7 @@ class DatasetSpec:
     input: str | None = None
     output: str | None = None
     zeta: float | None = None
+    delay: float | str | None = None
     location: tuple[float, ...] | None = None
     repetition: int | None = None
     variant: str = ""
@@ -230,7 +233,45 @@ def _parse_setup(t: Any, path: Path) -> dict[str, Any]:
     s["offset"] = _get_str(t, "offset", where, choices=_OFFSET, default="estimate")
     s["rom_m"] = _get_num(t, "rom_m", where, positive=True, unit="m") or ROM_M
     s["v_max"] = _get_num(t, "v_max", where, positive=True, unit="m/s") or V_MAX
+    s.update(_parse_robot(t, where))
+    axes = t.get("axes", {})
+    if not isinstance(axes, Mapping):
+        raise where("axes", f"expected tables [setup.axes.NAME] with {' / '.join(_ROBOT_KEYS)}, got {axes!r}")
+    s["axes"] = {}
+    for name, at in axes.items():
+        aw = _Where(path, f"[setup.axes.{name}]")
+        if not isinstance(at, Mapping):
+            raise aw(None, f"expected a table with {' / '.join(_ROBOT_KEYS)}, got {at!r}")
+        _unknown_keys(at, list(_ROBOT_KEYS), aw, f"[setup.axes.{name}]")
+        s["axes"][str(name)] = _parse_robot(at, aw)
+    if not s["axes"]:
+        del s["axes"]
     return s
+
+
+def _parse_robot(t: Mapping[str, Any], where: _Where) -> dict[str, Any]:
+    """``robot_period_s`` (> 0 s) and ``robot_delay_s`` (>= 0 s or "auto") of a setup table."""
+    out: dict[str, Any] = {}
+    per = _get_num(t, "robot_period_s", where, positive=True, unit="s")
+    if per is not None:
+        out["robot_period_s"] = per
+    if "robot_delay_s" in t:
+        d = t["robot_delay_s"]
+        if d == "auto":
+            out["robot_delay_s"] = "auto"
+        else:
+            if isinstance(d, str):
+                raise where("robot_delay_s", f"expected \"auto\" (from the macro sweeps) or a latency in s, "
+                            f"got {d!r}")
+            out["robot_delay_s"] = _get_num(t, "robot_delay_s", where, nonnegative=True, unit="s")
+    return out
+
+
+def _axis_robot(setup: Mapping[str, Any], axis: str) -> dict[str, Any]:
+    """The robot keys that apply to ``axis``: ``[setup]``, overridden by ``[setup.axes.AXIS]``."""
+    r = {k: setup[k] for k in _ROBOT_KEYS if k in setup}
+    r.update(setup.get("axes", {}).get(axis, {}))
+    return r
 
 
 def _parse_dataset(t: Any, i: int, path: Path, setup: Mapping[str, Any]) -> DatasetSpec:
@@ -264,6 +305,17 @@ def _parse_dataset(t: Any, i: int, path: Path, setup: Mapping[str, Any]) -> Data
         kw["force"] = _get_str(t, "force", where, required=True)
         kw["position"] = _get_str(t, "position", where, required=True)
     if model == "lowpass2":
+        if "delay" in t:
+            from .delay import check_delay_option
+
+            try:
+                kw["delay"] = check_delay_option(t["delay"], "delay")
+            except OptionError as e:
+                raise where("delay", str(e).split(": ", 1)[1]) from None
+            if kw["delay"] is None:
+                kw["delay"] = 0.0
+        elif role == "macro" and _axis_robot(setup, axis).get("robot_delay_s") == "auto":
+            kw["delay"] = "auto"  # the axis's robot latency comes from its macro sweeps
         kw["zeta"] = _get_num(t, "zeta", where, positive=True)
         if kw["zeta"] is not None and kw["zeta"] > 100:
             raise where("zeta", f"must be <= 100 (a second-order loop), got {kw['zeta']:g}")
@@ -410,7 +462,8 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float,
                      resample=spec.resample)
     exp = Experiment(u=s[spec.input], y=s[spec.output], dt=s.dt, name=spec.label)
     if spec.model == "lowpass2":
-        res = identify_lowpass2(exp, zeta=spec.zeta, intersample=spec.intersample, offset=spec.offset)
+        res = identify_lowpass2(exp, zeta=spec.zeta, intersample=spec.intersample, offset=spec.offset,
+                                delay=spec.delay or None)
     else:
         assert k_env is not None
         res = identify_flexure(exp, k_env=k_env, mass=spec.mass, k_env_std=k_env_std,
@@ -631,7 +684,11 @@ def build_plant(manifest: Manifest, results: Sequence[Any]) -> tuple[Plant | Non
                 env_map.append({"location": list(specs[li[0]].location) if specs[li[0]].location else None,
                                 "k_env": m["k_env"], "std": s["k_env"], "n": len(li),
                                 "ids": [specs[i].id for i in li]})
+            robot, robot_extra = _robot_interface(ax, setup, [results[i] for i in idx["macro"]], notes)
+            if robot_extra:
+                std["robot_latency"] = robot_extra
             axes[ax] = AxisPlant(
+                robot=robot,
                 macro=macro, micro_active=micro, flexure=fvars[nominal], env=env,
                 rom_m=float(setup.get("rom_m", ROM_M)), v_max=float(setup.get("v_max", V_MAX)),
                 macro_variants=tuple(macro_variants), flexure_variants=fvars,
@@ -649,6 +706,48 @@ def build_plant(manifest: Manifest, results: Sequence[Any]) -> tuple[Plant | Non
             "manifest": manifest.path, "emulated": bool(setup.get("emulated", False)),
             "default_flexure": setup.get("default_flexure", "")}
     return Plant(axes=axes, meta=meta), tuple(notes)
+
+
+def _robot_interface(axis: str, setup: Mapping[str, Any], macro: Sequence[Any],
+                     notes: list[str]) -> tuple[RobotInterface | None, dict[str, Any]]:
+    """The axis's robot interface from ``[setup]`` (``docs/identification.md``, the delay section).
+
+    ``robot_delay_s = "auto"``: the latency is the mean over the macro sweeps of
+    ``tau - (T_r - T_c) / 2`` (``tau`` the identified input delay, ``T_r`` the robot period,
+    ``T_c`` the recordings' sample period), rounded to whole ``T_c`` (the emulator and the
+    tuner represent latencies in whole controller samples); the unrounded value and its std
+    are returned for the summary.  No declared period or delay: ``None``.
+    """
+    decl = _axis_robot(setup, axis)
+    taus = [(r.value("delay_s"), r.std("delay_s"), float(r.info.get("delay", {}).get("dt", math.nan)))
+            for r in macro if "delay_s" in r.params]
+    if not decl:
+        if taus:
+            notes.append(f"axis {axis!r}: the macro input delay was identified (mean "
+                         f"{1e3 * float(np.mean([t[0] for t in taus])):.3g} ms) but [setup] declares no "
+                         f"robot interface (robot_period_s, robot_delay_s): the plant has no robot "
+                         f"interface; declare it to use the delay")
+        return None, {}
+    period = decl.get("robot_period_s")
+    delay = decl.get("robot_delay_s", 0.0)
+    if delay != "auto":
+        return RobotInterface(period_s=period, delay_s=float(delay)), {}
+    if not taus:
+        raise PlantError(f"axis {axis!r}: robot_delay_s = \"auto\" needs macro datasets with an identified "
+                         f"delay (delay = \"auto\"); give robot_delay_s in s or identify the macro delay")
+    Tc = float(np.mean([t[2] for t in taus]))
+    Tr = period if period is not None else Tc
+    lat = [t[0] - 0.5 * (Tr - Tc) for t in taus]
+    mean = float(np.mean(lat))
+    sd = float(np.std(lat, ddof=1)) if len(lat) > 1 else float(taus[0][1])
+    rounded = max(0.0, round(mean / Tc)) * Tc
+    notes.append(f"axis {axis!r}: robot latency from {len(lat)} macro sweep(s): mean of tau - (T_r - T_c)/2 = "
+                 f"{1e3 * mean:.4g} +- {1e3 * sd:.2g} ms (T_r {1e3 * Tr:g} ms, T_c {1e3 * Tc:g} ms), rounded "
+                 f"to {1e3 * rounded:g} ms (whole controller samples of {1e3 * Tc:g} ms: the emulator and the "
+                 f"tuner represent latencies so)")
+    return (RobotInterface(period_s=period, delay_s=rounded),
+            {"delay_s": mean, "std_s": sd, "rounded_s": rounded, "controller_period_s": Tc,
+             "robot_period_s": Tr, "n": len(lat)})
 
 
 @dataclass(frozen=True)
