@@ -49,7 +49,7 @@ from ..progress import report
 from .experiment import Experiment
 from .fractional_delay import lsim_delayed
 from .offsets import _Prepared
-from .srivc import _experiments, srivc
+from .srivc import _experiments, _names, srivc
 from .srivc_result import SrivcResult
 
 __all__ = ["DelayEstimate", "default_max_delay", "srivc_delay", "check_delay_option"]
@@ -297,11 +297,6 @@ def _parabolic(cost, kb: int, lo: float, hi: float) -> float:
         if step < _XATOL:
             break
     return min(pts, key=lambda x: (pts[x], x))
-
-
-def _names(exps) -> str:
-    labels = [e.label for e in exps]
-    return ", ".join(labels[:3]) + (f" (+{len(labels) - 3} more)" if len(labels) > 3 else "")
 
 
 def _gauss_newton_cov(exps, res: SrivcResult, n: int, m: int, intersample: str, offset: str,

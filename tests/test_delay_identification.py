@@ -107,8 +107,9 @@ def test_delay_within_3_std_under_noise(name, delay):
         for p, true in (("K", K), ("zeta", zeta), ("fc_hz", fc)):
             assert abs(res.value(p) - true) < 3 * res.std(p) + 1e-12
             assert res.std(p) < 3 * plain.std(p)
-    # the std is not absurdly large (the errors use it) nor small
-    assert 0.1 < float(np.std(z, ddof=1)) < 3.0 or max(abs(v) for v in z) > 0.3
+    # the std describes the errors: neither absurdly large (errors of a few % of it) nor small
+    rms = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.2 < rms < 2.5, z
     assert max(stds) < 0.5
 
 
