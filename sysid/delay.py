@@ -60,6 +60,7 @@ MAX_DELAY_FRACTION = 0.1
 _SEARCH_ITER = 8   # at most this many SRIVC iterations per search point (warm started) ...
 _SEARCH_TOL = 1e-6  # ... to this relative parameter change (the loss is then settled to ~1e-12)
 _COARSE_ITER = 2   # iterations on the coarse grid (a ranking of the delays, not a fit)
+_PATTERN_ITER = 4  # iterations in the whole-sample pattern search
 _XATOL = 0.005     # sub-sample tolerance [samples]
 _MAX_PARABOLIC = 12
 
@@ -225,7 +226,7 @@ def srivc_delay(data: Experiment | Sequence[Experiment], *, n: int, m: int, inte
         step = max(1, step // 2)
         cands = [k for k in (kb - step, kb, kb + step) if 0 <= k <= k_max]
         for k in cands:
-            cost(k)
+            cost(k, _PATTERN_ITER)
         kb = min(cands, key=lambda k: (cache[round(float(k), 9)], k))
     for k in (kb - 1, kb + 1):
         if 0 <= k <= k_max:
@@ -281,7 +282,7 @@ def _parabolic(cost, kb: int, lo: float, hi: float) -> float:
         (x1, f1), (x2, f2), (x3, f3) = ((x, pts[x]) for x in trio)
         num = (x2 - x1) ** 2 * (f2 - f3) - (x2 - x3) ** 2 * (f2 - f1)
         den = (x2 - x1) * (f2 - f3) - (x2 - x3) * (f2 - f1)
-        convex = (f1 - f2) / (x2 - x1) < (f3 - f2) / (x3 - x2)
+        convex = (f2 - f1) / (x2 - x1) < (f3 - f2) / (x3 - x2)
         vertex = x2 - 0.5 * num / den if (convex and den != 0 and math.isfinite(num / den)) else math.nan
         left = xs[i0 - 1] if i0 > 0 else x0
         right = xs[i0 + 1] if i0 < len(xs) - 1 else x0
