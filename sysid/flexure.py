@@ -33,6 +33,7 @@ from .ident_result import IdentResult, Parameter
 from .metrics import combine, fit_metrics
 from .offsets import OFFSET_MODES
 from .plausibility import PLAUSIBLE_MASS, _finite_srivc, _plausibility
+from .residuals import residual_analysis
 from .simulate import INTERSAMPLE
 from .srivc import srivc
 
@@ -111,6 +112,7 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
     _finite_srivc(res, "flexure", names)
     a1, a2, b0, b1 = (float(v) for v in res.theta[:4])
     cov = _srivc_cov(res, 4)
+    cov_w = np.asarray(res.cov_white, dtype=float)[:4, :4]
     warnings: list[str] = _plausibility(exps, "flexure")
     if not res.converged:
         warnings.append(f"SRIVC did not converge: {res.message}")
@@ -125,6 +127,7 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
         m = float(mass)
         grads = {"c": np.array([m, 0, 0, 0]), "k": np.array([0, 0, 0, m])}
         std = _delta(cov, grads)
+        std_white = {"m": 0.0, **_delta(cov_w, grads)}
         params = {
             "m": Parameter("m", m, 0.0, "kg", fixed=True, bounds=(0.0, _INF)),
             "c": Parameter("c", a1 * m, std["c"], "N s/m", bounds=(0.0, _INF)),
@@ -145,9 +148,11 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
         dm = np.array([0.0, -k_env / D ** 2, 0.0, k_env / D ** 2])
         grads = {"m": dm, "c": np.array([m, 0, 0, 0]) + a1 * dm, "k": np.array([0, 0, 0, m]) + b1 * dm}
         std = _delta(cov, grads)
+        std_white = _delta(cov_w, grads)
         if k_env_std > 0:  # m, c, k are all proportional to k_env
             for name_, val in (("m", m), ("c", a1 * m), ("k", b1 * m)):
                 std[name_] = math.hypot(std[name_], val * k_env_std / k_env)
+                std_white[name_] = math.hypot(std_white[name_], val * k_env_std / k_env)
         params = {
             "m": Parameter("m", m, std["m"], "kg", bounds=(0.0, _INF)),
             "c": Parameter("c", a1 * m, std["c"], "N s/m", bounds=(0.0, _INF)),
@@ -175,11 +180,13 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
     warnings.extend(_band_warning(fn_hz, "natural frequency sqrt((k + k_env)/m)", infos))
     info["fn_hz"] = fn_hz
     info["band_hz"] = [min(i.band_hz[0] for i in infos), max(i.band_hz[1] for i in infos)]
-    per = tuple(fit_metrics(e.y, res.simulate(e, index=i)) for i, e in enumerate(exps))
+    sims = [res.simulate(e, index=i) for i, e in enumerate(exps)]
+    per = tuple(fit_metrics(e.y, x) for e, x in zip(exps, sims))
     return IdentResult(model="flexure", params=params, metrics=combine(per), per_experiment=per,
                        iterations=int(res.iterations), converged=bool(res.converged),
                        message=f"SRIVC (n=2, m=1, a1 = b0{', a2 = b1' if free_air else ''}), "
                                f"{res.iterations} iterations: {res.message}; {how}",
                        intersample=intersample, offset=offset, warnings=tuple(warnings),
                        offsets=tuple(float(o) for o in res.offsets), k_env=float(k_env), method="srivc",
-                       info=info)
+                       info=info, covariance=res.covariance, noise_model=res.noise, std_white=std_white,
+                       residuals=residual_analysis([e.u for e in exps], [e.y - x for e, x in zip(exps, sims)]))

@@ -109,6 +109,15 @@ class IdentResult:
         ``"srivc"``, ``"srivc+oe"`` or ``"ols"``.
     info : mapping
         Further JSON-ready details (SRIVC theta, identifiable ratios, contact threshold...).
+    covariance : str
+        How ``std`` was computed: ``"ar-sandwich"`` (sandwich with an autoregressive noise
+        model, :mod:`mmtool.sysid.covariance`), ``"white"`` or ``"ols"`` (stiffness).
+    noise_model : NoiseModel or None
+        The residuals' AR model per experiment behind ``"ar-sandwich"``.
+    std_white : mapping str -> float, optional
+        The white-noise standard deviations, for comparison.
+    residuals : ResidualAnalysis or None
+        Residual autocorrelation and input cross-correlation tests (:mod:`mmtool.sysid.residuals`).
     """
 
     model: str
@@ -125,6 +134,10 @@ class IdentResult:
     k_env: float = 0.0
     method: str = ""
     info: Mapping[str, Any] = field(default_factory=dict)
+    covariance: str = ""
+    noise_model: Any = None
+    std_white: Mapping[str, float] | None = None
+    residuals: Any = None
 
     def value(self, name: str) -> float:
         """Value of parameter ``name``."""
@@ -244,4 +257,11 @@ class IdentResult:
             d["k_env"] = self.k_env
         if self.info:
             d["info"] = dict(self.info)
+        if self.covariance:
+            d["covariance"] = {
+                "method": self.covariance,
+                "noise_model": self.noise_model.to_dict() if self.noise_model is not None else None,
+                "std_white": dict(self.std_white) if self.std_white is not None else None}
+        if self.residuals is not None:
+            d["residuals"] = self.residuals.to_dict()
         return d

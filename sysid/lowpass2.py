@@ -34,6 +34,7 @@ from .metrics import combine, fit_metrics
 from .offsets import OFFSET_MODES
 from .output_error import _oe_lowpass2
 from .plausibility import _finite_srivc, _plausibility
+from .residuals import residual_analysis
 from .simulate import INTERSAMPLE
 from .srivc import srivc
 
@@ -71,8 +72,10 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
     IdentResult
         ``params``: ``K`` [-], ``zeta`` [-] (``fixed`` if given), ``wc`` [rad/s], ``fc_hz`` [Hz].
         With ``zeta`` free the standard deviations come from the SRIVC covariance by the
-        delta method; with ``zeta`` fixed from the output-error Jacobian.  Both assume
-        white output noise and are optimistic for coloured noise.
+        delta method; with ``zeta`` fixed from the output-error Jacobian.  Both are sandwich
+        covariances with an autoregressive model of the residuals, honest under coloured
+        noise (:mod:`mmtool.sysid.covariance`; ``std_white`` keeps the white-noise values).
+        ``residuals``: the residual tests (:mod:`mmtool.sysid.residuals`).
 
     Raises
     ------
@@ -108,13 +111,18 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         cov = _srivc_cov(res, 3)
         zeta_hat = a1 / (2.0 * wc0)
         K = b0 / a2
-        std = _delta(cov, {
+        grads = {
             "K": np.array([0.0, -b0 / a2 ** 2, 1.0 / a2]),
             "zeta": np.array([1.0 / (2.0 * wc0), -a1 / (4.0 * a2 ** 1.5), 0.0]),
             "wc": np.array([0.0, 0.5 / wc0, 0.0]),
-        })
+        }
+        std = _delta(cov, grads)
         params = _lowpass2_params(K, zeta_hat, wc0, std, zeta_fixed=False)
-        per = tuple(fit_metrics(e.y, res.simulate(e, index=i)) for i, e in enumerate(exps))
+        std_white = _with_fc(_delta(res.cov_white[:3, :3], grads))
+        sims = [res.simulate(e, index=i) for i, e in enumerate(exps)]
+        per = tuple(fit_metrics(e.y, x) for e, x in zip(exps, sims))
+        resid = [e.y - x for e, x in zip(exps, sims)]
+        noise = res.noise
         offsets = tuple(float(o) for o in res.offsets)
         iterations, converged, method = res.iterations, bool(res.converged), "srivc"
         message = (f"SRIVC (n=2, m=0), {res.iterations} iterations: {res.message}")
@@ -126,6 +134,9 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         report(progress, "output-error refinement", 1, 1)
         params = _lowpass2_params(oe["K"], float(zeta), oe["wc"], oe["std"], zeta_fixed=True)
         per = oe["per"]
+        resid = oe["resid"]
+        noise = oe["noise"]
+        std_white = _with_fc({"K": oe["std_white"]["K"], "zeta": 0.0, "wc": oe["std_white"]["wc"]})
         offsets = oe["offsets"]
         iterations = res.iterations + oe["nfev"]
         converged, method = oe["success"], "srivc+oe"
@@ -144,7 +155,13 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
     return IdentResult(model="lowpass2", params=params, metrics=combine(per), per_experiment=per,
                        iterations=int(iterations), converged=bool(converged), message=message,
                        intersample=intersample, offset=offset, warnings=tuple(warnings),
-                       offsets=offsets, method=method, info=info)
+                       offsets=offsets, method=method, info=info,
+                       covariance=res.covariance, noise_model=noise, std_white=std_white,
+                       residuals=residual_analysis([e.u for e in exps], resid))
+
+
+def _with_fc(std: Mapping[str, float]) -> dict[str, float]:
+    return {**std, "fc_hz": std["wc"] / _TWO_PI}
 
 
 def _lowpass2_params(K: float, zeta: float, wc: float, std: Mapping[str, float], *,

@@ -2,7 +2,9 @@
 
 Started from the SRIVC estimate, :func:`scipy.optimize.least_squares` minimises the
 simulation error of the exact discretized model over ``K``, ``wc`` and the output offsets
-(drifts), with analytic sensitivities; covariance ``sigma^2 (J^T J)^-1``.  Used by
+(drifts), with analytic sensitivities; covariance the sandwich ``(J^T J)^-1 S (J^T J)^-1`` with
+``S`` from an autoregressive model of the residuals (:mod:`mmtool.sysid.covariance`; the
+white-noise ``sigma^2 (J^T J)^-1`` is kept as ``cov_white``).  Used by
 :func:`mmtool.sysid.lowpass2.identify_lowpass2` when ``zeta`` is given.
 """
 
@@ -13,6 +15,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .covariance import NoiseModel, _noise_gram
 from .experiment import Experiment
 from .metrics import fit_metrics
 from .simulate import lsim_ct
@@ -28,7 +31,7 @@ def _prepared(e: Experiment, offset: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _oe_lowpass2(exps: Sequence[Experiment], zeta: float, *, K0: float, wc0: float, res,
-                 intersample: str, offset: str) -> dict[str, Any]:
+                 intersample: str, offset: str, covariance: str = "ar-sandwich") -> dict[str, Any]:
     """Output-error fit of ``K wc^2/(s^2 + 2 zeta wc s + wc^2)`` (+ offsets, drifts) with ``zeta`` fixed.
 
     Residuals ``y_i - K g_i(wc) - o_i (- d_i t)`` of every experiment, each simulated from a
@@ -118,8 +121,13 @@ def _oe_lowpass2(exps: Sequence[Experiment], zeta: float, *, K0: float, wc0: flo
     sc = np.sqrt(np.einsum("ij,ij->j", J, J))
     sc[sc == 0] = 1.0
     Js = J / sc
-    cov = sigma2 * np.linalg.pinv(Js.T @ Js) / np.outer(sc, sc)
+    Jinv = np.linalg.pinv(Js.T @ Js)
+    cov_white = sigma2 * Jinv / np.outer(sc, sc)
+    cov, noise = _oe_sandwich(Js, r, idx, Jinv, sc, n_p, covariance)
+    if not np.all(np.isfinite(cov)):
+        cov = cov_white
     std = {"K": math.sqrt(max(cov[0, 0], 0.0)), "wc": math.sqrt(max(cov[1, 1], 0.0))}
+    std_white = {"K": math.sqrt(max(cov_white[0, 0], 0.0)), "wc": math.sqrt(max(cov_white[1, 1], 0.0))}
     g = unit_response(x)
     if k_nu:
         offs = tuple(float(x[2 + k_nu * i]) for i in range(n_exp))
@@ -130,4 +138,27 @@ def _oe_lowpass2(exps: Sequence[Experiment], zeta: float, *, K0: float, wc0: flo
     per = tuple(fit_metrics(ys[i], model(x, i, g)) for i in range(n_exp))
     return {"K": float(x[0]), "wc": float(x[1]), "std": std, "offsets": offs, "per": per,
             "nfev": int(sol.nfev), "success": bool(sol.success), "message": str(sol.message),
-            "cov": cov}
+            "resid": [r[idx[i]:idx[i + 1]] for i in range(n_exp)],
+            "cov": cov, "cov_white": cov_white, "std_white": std_white, "noise": noise,
+            "covariance": covariance}
+
+
+def _oe_sandwich(Js, r, idx, Jinv, sc, n_p, method):
+    """Sandwich ``(J^T J)^-1 S (J^T J)^-1`` with ``S`` from an AR model of each experiment's
+    residuals (:mod:`mmtool.sysid.covariance`); ``Js`` the column-scaled Jacobian."""
+    S = np.zeros((n_p, n_p))
+    orders, ars, s2s, ratios = [], [], [], []
+    n_exp = len(idx) - 1
+    for i in range(n_exp):
+        sl = slice(idx[i], idx[i + 1])
+        ri = r[sl]
+        Se, D, s2, ratio = _noise_gram([Js[sl, j] for j in range(n_p)], ri,
+                                       n_p * ri.size / r.size, method)
+        S += Se
+        orders.append(D.size - 1)
+        ars.append(tuple(float(c) for c in D))
+        s2s.append(float(s2))
+        ratios.append(float(ratio))
+    cov = Jinv @ S @ Jinv
+    cov = 0.5 * (cov + cov.T) / np.outer(sc, sc)
+    return cov, NoiseModel(tuple(orders), tuple(ars), tuple(s2s), tuple(ratios))

@@ -39,14 +39,18 @@ four offset treatments (``offset=``) in :mod:`mmtool.sysid.offsets`.  The data c
 
 Covariance
 ----------
-``cov(psi) = sigma2 Z (Z^T [sum zeta zeta^T] Z)^-1 Z^T`` (``Z`` a basis of the null space of the
-equality constraints, identity without them), ``sigma2`` the variance of the simulation
-residuals ``y - x_hat - offset`` with ``n_samples - n_free`` degrees of freedom.  It is the
-optimal-IV covariance for white output noise; with coloured noise it is optimistic.
+``cov`` is the sandwich ``R^-1 S R^-T`` of the IV normal equations with ``S`` from an
+autoregressive model of the simulation residuals ``y - x_hat - offset`` of each experiment
+(:mod:`mmtool.sysid.covariance`; honest under coloured noise).  ``cov_white`` keeps the
+optimal-IV covariance for white output noise, ``sigma2 Z (Z^T [sum zeta zeta^T] Z)^-1 Z^T``
+(``Z`` a basis of the null space of the equality constraints, identity without them),
+``sigma2`` the variance of the simulation residuals with ``n_samples - n_free`` degrees of
+freedom; with coloured noise it is optimistic by a factor 2-3.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Sequence
 
@@ -55,6 +59,7 @@ import numpy as np
 from ..errors import ConvergenceError, DataError, OptionError
 from ..progress import report
 from .constraint import LinearConstraint, _constraint_basis
+from .covariance import COVARIANCE_METHODS, NoiseModel, _noise_gram, _sandwich
 from .experiment import Experiment, _fingerprint
 from .normal_equations import _accumulate, _blocks, _solve
 from .offsets import _check_offset, _nuisance_fit, _Prepared, _remove_note
@@ -185,13 +190,15 @@ def _ls_svf_core(prep: _Prepared, n: int, m: int, lam: float, intersample: str, 
 
 # ----------------------------------------------------------------------------- SRIVC pass
 def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample: str,
-                nuis: np.ndarray | None = None, *, need_solve: bool = True):
+                nuis: np.ndarray | None = None, *, need_solve: bool = True,
+                instruments: list | None = None):
     """One pass with the prefilter from ``theta``: per-experiment normal-equation blocks.
 
     ``nuis`` (shape (n_exp, k_off)) holds the current offset (and drift) estimates; they are
     subtracted from ``y`` before filtering, so the nuisance columns estimate *increments*.  The
     nuisance regressor ``1`` (``t``) is exact only at the fixed point, and working with
     increments makes its error second order (much faster convergence with large offsets).
+    A list ``instruments`` receives each experiment's instrument columns (for the covariance).
     """
     den = np.r_[1.0, theta[:n]]
     bnum = theta[n:]
@@ -224,6 +231,8 @@ def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample:
         pcols = [-yf[k] for k in range(n - 1, -1, -1)] + ucols + extra
         zcols = [-xf[k] for k in range(n - 1, -1, -1)] + ucols + extra
         blocks.append(_blocks(zcols, pcols, yf[n], exp.n_samples))
+        if instruments is not None:
+            instruments.append(zcols)
     return blocks, xhat_all, not np.array_equal(fden, den)
 
 
@@ -338,7 +347,8 @@ def ls_svf(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersamp
 def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersample: str = "zoh",
           constraint: LinearConstraint | None = None, offset: str = "estimate",
           den0: np.ndarray | None = None, max_iter: int = 50, tol: float = 1e-10,
-          lambda_svf: float | None = None, progress=None) -> SrivcResult:
+          lambda_svf: float | None = None, progress=None,
+          covariance: str = "ar-sandwich") -> SrivcResult:
     """Identify ``B(s)/A(s)`` from sampled data with the simplified refined IV method (SRIVC).
 
     Parameters
@@ -366,6 +376,10 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         SVF pole of the LS start [rad/s]; default the rms frequency of the output.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    covariance : {"ar-sandwich", "white"}
+        ``cov``: the sandwich with an autoregressive noise model per experiment, honest
+        under coloured noise (default), or the classical white-noise IV formula
+        (:mod:`mmtool.sysid.covariance`).  ``cov_white`` always holds the latter.
 
     Returns
     -------
@@ -401,6 +415,9 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
         raise OptionError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
     if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not (0 < tol < 1):
         raise OptionError(f"tol: expected a relative tolerance in (0, 1), got {tol!r}")
+    if covariance not in COVARIANCE_METHODS:
+        raise OptionError(f"covariance: expected one of {', '.join(map(repr, COVARIANCE_METHODS))}, "
+                          f"got {covariance!r}")
     names = _names(exps)
     p = n + m + 1
     P = p + prep.k_off * len(exps)
@@ -513,7 +530,9 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     message += _remove_note(prep)
 
     # final auxiliary model, offsets, residual variance, covariance at the final estimate
-    blocks, xhat_all, reflected = _srivc_pass(prep, theta, n, m, intersample, nuis)
+    instruments: list = []
+    blocks, xhat_all, reflected = _srivc_pass(prep, theta, n, m, intersample, nuis,
+                                              instruments=instruments)
     R, r, Pm, sq = _accumulate(blocks, p, prep.k_off, len(exps))
     scale = np.sqrt(np.where(sq > 0, sq, 1.0))
     try:
@@ -524,22 +543,58 @@ def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersampl
     den = np.r_[1.0, theta[:n]]
     stable = bool(np.all(np.roots(den).real < 0))
     if stable:
-        offs, drs, ss = _nuisance_fit(prep, xhat_all)
+        xh = xhat_all
     else:
         # x_hat above used the reflected filter; simulate the estimated model itself instead
         xh = [lsim_ct(theta[n:], den, prep.u[e], ex.dt, intersample=intersample)
               for e, ex in enumerate(exps)]
-        offs, drs, ss = _nuisance_fit(prep, xh)
         message += _stability_note(den, lam)
+    offs, drs, ss = _nuisance_fit(prep, xh)
     n_free = P - (0 if constraint is None else constraint.A.shape[0])
     sigma2 = ss / max(prep.N - n_free, 1)
-    cov = cov_unit * sigma2
-    cov_theta = cov[:p, :p]
+    cov_white = cov_unit * sigma2
+    cov, noise = _iv_covariance(prep, xh, offs, drs, instruments, R, cons_full, scale, p, n_free,
+                                covariance)
+    if not np.all(np.isfinite(cov)):
+        cov = cov_white
     nuis_std = None
     if prep.k_off:
         d = np.sqrt(np.clip(np.diag(cov)[p:], 0.0, None)).reshape(len(exps), prep.k_off)
         nuis_std = (d[:, 0], d[:, 1] if prep.k_off == 2 else None)
     report(progress, "srivc", iters, iters)
-    return _make_result(prep, exps, theta, cov_theta, nuis_std, offs, drs, sigma2, ss / prep.N,
-                        iters, converged, message, intersample, offset, "srivc", lam, n, m,
-                        1.0 / rcond_it if rcond_it > 0 else float("inf"))
+    res = _make_result(prep, exps, theta, cov[:p, :p], nuis_std, offs, drs, sigma2, ss / prep.N,
+                       iters, converged, message, intersample, offset, "srivc", lam, n, m,
+                       1.0 / rcond_it if rcond_it > 0 else float("inf"))
+    return dataclasses.replace(res, covariance=covariance, noise=noise,
+                               cov_white=np.array(cov_white[:p, :p]))
+
+
+def _residuals(prep: _Prepared, xh, offs, drs) -> list[np.ndarray]:
+    """Simulation residuals ``y - x_hat - offset (- drift t)`` per experiment."""
+    out = []
+    for e in range(len(prep.exps)):
+        v = prep.y[e] - xh[e]
+        if prep.k_off:
+            v = v - offs[e]
+            if prep.k_off == 2:
+                v = v - drs[e] * prep.t[e]
+        out.append(v)
+    return out
+
+
+def _iv_covariance(prep, xh, offs, drs, instruments, R, cons_full, scale, p, n_free, method):
+    """Sandwich covariance of ``psi`` and the noise model (:mod:`mmtool.sysid.covariance`)."""
+    k = prep.k_off
+    P = R.shape[0]
+    Smat = np.zeros((P, P))
+    orders, ars, s2s, ratios = [], [], [], []
+    for e, v in enumerate(_residuals(prep, xh, offs, drs)):
+        idx = np.r_[np.arange(p), p + k * e + np.arange(k)].astype(int)
+        Se, D, s2, ratio = _noise_gram(instruments[e], v, n_free * v.size / prep.N, method)
+        Smat[np.ix_(idx, idx)] += Se
+        orders.append(D.size - 1)
+        ars.append(tuple(float(c) for c in D))
+        s2s.append(float(s2))
+        ratios.append(float(ratio))
+    cov = _sandwich(R, Smat, cons_full, scale)
+    return cov, NoiseModel(tuple(orders), tuple(ars), tuple(s2s), tuple(ratios))

@@ -7,6 +7,7 @@ experiment, the convergence diagnostics, and simulation of fitted or new experim
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -57,6 +58,13 @@ class SrivcResult:
         round-off limit on the relative accuracy of ``theta`` is about ``eps * condition``.
     n, m : int
         Orders.
+    covariance : str
+        How ``cov`` was computed: ``"ar-sandwich"`` (IV sandwich with an autoregressive noise
+        model, :mod:`mmtool.sysid.covariance`) or ``"white"`` (white-noise formula).
+    noise : NoiseModel or None
+        The residuals' AR model per experiment (``"ar-sandwich"`` only).
+    cov_white : numpy.ndarray or None
+        The white-noise covariance of ``theta`` (for comparison; None for LS-SVF).
     """
 
     num: np.ndarray
@@ -81,6 +89,9 @@ class SrivcResult:
     n: int = 0
     m: int = 0
     condition: float = float("nan")
+    covariance: str = "white"
+    noise: Any = None
+    cov_white: np.ndarray | None = None
     _fingerprints: tuple = field(default=(), repr=False, compare=False)
 
     @property
@@ -157,4 +168,6 @@ class SrivcResult:
             "iterations": self.iterations, "converged": self.converged, "message": self.message,
             "loss": self.loss, "n_samples": self.n_samples, "intersample": self.intersample,
             "offset": self.offset, "lambda_svf": self.lambda_svf, "condition": self.condition,
+            "covariance": self.covariance,
+            "noise_model": self.noise.to_dict() if self.noise is not None else None,
         }
