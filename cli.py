@@ -227,6 +227,21 @@ def _param_lines(result: Any) -> list[str]:
     return lines
 
 
+def _covariance_line(result: Any) -> str:
+    """``std`` provenance: the AR-sandwich with its noise orders and the white-noise ratio."""
+    if getattr(result, "covariance", "") != "ar-sandwich" or result.noise_model is None:
+        return ""
+    orders = sorted(set(result.noise_model.orders))
+    ratios = [p.std / result.std_white[k] for k, p in result.params.items()
+              if not p.fixed and result.std_white and result.std_white.get(k, 0) > 0]
+    n_exp = len(result.noise_model.orders)
+    line = f"  std: sandwich with an AR noise model (order {', '.join(str(o) for o in orders)}"
+    line += ")" if n_exp == 1 else f" over {n_exp} experiments)"
+    if ratios:
+        line += f", {max(ratios):.2g}x the white-noise std"
+    return line
+
+
 def _render_ident(result: Any, what: str, notes: list[str]) -> None:
     m = result.metrics
     echo(f"{result.model} fit of {what}")
@@ -238,6 +253,11 @@ def _render_ident(result: Any, what: str, notes: list[str]) -> None:
     if result.model != "stiffness":
         echo(f"  intersample {result.intersample}, offset {result.offset}"
              + (f" ({', '.join(_fmt(o) for o in result.offsets)})" if result.offsets else ""))
+    cov_line = _covariance_line(result)
+    if cov_line:
+        echo(cov_line)
+    if getattr(result, "residuals", None) is not None:
+        echo(f"  {result.residuals.verdict} (lags up to {result.residuals.max_lag})")
     for n in notes:
         echo(f"  note: {n}")
     for w in result.warnings:

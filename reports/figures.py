@@ -30,7 +30,7 @@ from ..architectures.registry import get as get_arch, names as arch_names
 from ..lti.freqresp import tf_freqresp
 
 __all__ = [
-    "PAGE", "STYLE", "ARCH_COLORS", "NO_CURVES", "as_dict", "IdentTrace",
+    "PAGE", "STYLE", "ARCH_COLORS", "NO_CURVES", "as_dict", "IdentTrace", "identification_residuals",
     "identification_time_series", "identification_bode", "cutoff_boxplots", "stiffness_map",
     "parameter_table", "tuning_weights", "tuning_table", "force_bode", "step_responses",
     "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure",
@@ -353,6 +353,49 @@ def identification_bode(traces: Sequence[IdentTrace], *, title: str | None = Non
             ac.set_ylabel("coherence [-]")
             ac.set_xlabel("frequency [Hz]")
             am.legend(loc="lower left")
+    return fig
+
+
+def identification_residuals(traces: Sequence[IdentTrace], identify: Any, *,
+                             title: str | None = None) -> Figure:
+    """Residual tests of each group's first dataset, as the identification stored them.
+
+    Left: autocorrelation of the simulation residuals (lags 1..L) with the 99 % band of a white
+    residual; right: input-residual cross-correlation (lags -L..L) with the 99 % band of an
+    input independent of the residual (``result.residuals`` of the identify JSON,
+    :mod:`mmtool.sysid.residuals`).  The verdict line is the title of each row.
+    """
+    by_id = {str(ds.get("id")): (ds.get("result") or {}).get("residuals") for ds in _datasets(identify)}
+    rows = [(tr, by_id.get(tr.stored.dataset)) for tr in traces]
+    rows = [(tr, r) for tr, r in rows if isinstance(r, Mapping) and r.get("auto")]
+    with rc_context(STYLE):
+        fig = _figure(title or "Identification: residual tests")
+        if not rows:
+            _empty_note(fig.add_subplot(), "the identification stored no residual tests: rerun mmtool identify")
+            return fig
+        axs = fig.subplots(len(rows), 2, squeeze=False, width_ratios=[1.0, 1.6])
+        for (a, b), (tr, r) in zip(axs, rows):
+            auto, cross = np.asarray(r["auto"], float), np.asarray(r["cross"], float)
+            L = int(r.get("max_lag", auto.size))
+            k = np.arange(1, auto.size + 1)
+            tau = np.arange(-L, L + 1)[:cross.size]
+            for ax, x, v, band in ((a, k, auto, _num(r.get("auto_band"))),
+                                   (b, tau, cross, _num(r.get("cross_band")))):
+                out = np.abs(v) > band
+                ax.vlines(x, 0, v, color="0.35", lw=1.0)
+                ax.plot(x[~out], v[~out], "o", color="0.35", ms=2.5)
+                ax.plot(x[out], v[out], "o", color="#d62728", ms=3.0)
+                ax.axhspan(-band, band, color="#1f77b4", alpha=0.15, lw=0, label="99 % band")
+                ax.axhline(0, color="0.6", lw=0.6)
+            a.set_title(f"{tr.title}: {tr.label}", loc="left")
+            a.set_ylabel("autocorrelation")
+            b.set_ylabel("cross-correlation u-residual")
+            verdict = ("white" if r.get("white") else "not white") + ", " + (
+                "independent of the input" if r.get("independent") else "correlated with the input")
+            b.set_title(verdict, loc="left")
+            a.legend(loc="upper right")
+        axs[-1][0].set_xlabel("lag [samples]")
+        axs[-1][1].set_xlabel("lag [samples] (> 0: the input leads)")
     return fig
 
 

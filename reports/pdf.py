@@ -51,7 +51,7 @@ from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
-                      experiment_traces_figure, force_bode, identification_bode,
+                      experiment_traces_figure, force_bode, identification_bode, identification_residuals,
                       identification_time_series, parameter_table, step_responses, stiffness_map,
                       text_page, tuning_table, tuning_weights)
 
@@ -276,6 +276,8 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
                 title=f"Identification, axis {axis}: measured vs simulated output (simulation, zero initial state)")
             add(f"identification {axis}: Bode", identification_bode, trs,
                 title=f"Identification, axis {axis}: identified models, H1 FRF and coherence")
+            add(f"identification {axis}: residuals", identification_residuals, trs, identify,
+                title=f"Identification, axis {axis}: residual autocorrelation and input cross-correlation")
         add("identification: cut-off boxplots", cutoff_boxplots, identify)
         add("identification: stiffness map", stiffness_map, identify)
         add("identification: parameter table", parameter_table, identify)

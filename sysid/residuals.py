@@ -86,10 +86,10 @@ class ResidualAnalysis:
         return s
 
     def to_dict(self) -> dict[str, Any]:
-        """Compact JSON: the statistics and the lag arrays rounded to 4 decimals."""
+        """Compact JSON: the statistics and the lag arrays rounded to 3 decimals."""
         return {"max_lag": self.max_lag, "n_samples": self.n_samples, "level": 0.99,
-                "auto": [round(float(v), 4) for v in self.auto],
-                "cross": [round(float(v), 4) for v in self.cross],
+                "auto": [round(float(v), 3) for v in self.auto],
+                "cross": [round(float(v), 3) for v in self.cross],
                 "auto_band": round(float(self.auto_band), 6),
                 "cross_band": round(float(self.cross_band), 6),
                 "auto_outside": round(float(self.auto_outside), 4),
