@@ -235,6 +235,8 @@ def _covariance_line(result: Any) -> str:
     ratios = [p.std / result.std_white[k] for k, p in result.params.items()
               if not p.fixed and result.std_white and result.std_white.get(k, 0) > 0]
     n_exp = len(result.noise_model.orders)
+    if orders == [0]:
+        return "  std: residuals white to the AR order test (order 0): the white-noise formula"
     line = f"  std: sandwich with an AR noise model (order {', '.join(str(o) for o in orders)}"
     line += ")" if n_exp == 1 else f" over {n_exp} experiments)"
     if ratios:
@@ -257,7 +259,7 @@ def _render_ident(result: Any, what: str, notes: list[str]) -> None:
     if cov_line:
         echo(cov_line)
     if getattr(result, "residuals", None) is not None:
-        echo(f"  {result.residuals.verdict} (lags up to {result.residuals.max_lag})")
+        echo(f"  {result.residuals.verdict}")
     for n in notes:
         echo(f"  note: {n}")
     for w in result.warnings:

@@ -18,7 +18,7 @@ How ``S`` is estimated (the noise model)
 The instruments are noise free (open loop), so ``S`` depends on the noise only through its
 autocovariance.  The simulation residuals of each experiment are modelled by an autoregression
 ``D(q) v_t = e_t``, ``D = 1 + d_1 q^-1 + .. + d_p q^-p``, fitted by Yule-Walker (Levinson-Durbin)
-with the order ``p <= min(40, N/20)`` chosen by Akaike's information criterion (order 0 = white
+with the order ``p <= min(100, N/20)`` chosen by Akaike's information criterion (order 0 = white
 noise, the classical covariance).  With ``v = H(q) e``, ``H = 1/D``,
 ``sum_t zeta_t v_t = sum_s e_s w_s`` with ``w_s = sum_i h_i zeta_(s+i)`` (the instruments filtered
 anti-causally by ``H``), so ``S = sigma_e^2 sum_s w_s w_s^T``: O(N p) per instrument column,
@@ -55,7 +55,7 @@ __all__ = ["NoiseModel", "COVARIANCE_METHODS"]
 #: ``"ar-sandwich"`` (default, coloured noise) or ``"white"`` (the classical IV formula).
 COVARIANCE_METHODS = ("ar-sandwich", "white")
 
-_MAX_ORDER = 40
+_MAX_ORDER = 100
 
 
 @dataclass(frozen=True)
@@ -93,12 +93,11 @@ def _fit_ar(v: np.ndarray, dof_factor: float = 1.0):
     N = v.size
     pmax = int(max(0, min(_MAX_ORDER, N // 20)))
     v = v - v.mean()
-    r = np.empty(pmax + 1)
-    r[0] = float(np.dot(v, v)) / N
-    if r[0] <= 0 or not math.isfinite(r[0]):
-        return np.ones(1), max(r[0], 0.0) * dof_factor, 1.0
-    for k in range(1, pmax + 1):
-        r[k] = float(np.dot(v[:-k], v[k:])) / N
+    r0 = float(np.dot(v, v)) / N
+    if r0 <= 0 or not math.isfinite(r0):
+        return np.ones(1), max(r0, 0.0) * dof_factor, 1.0
+    r = _autocov(v, pmax) / N
+    r[0] = r0
     # Levinson-Durbin: a[p] coefficients of order p, E[p] prediction error variance
     best_aic, best = N * math.log(r[0]), (np.ones(1), r[0])
     a = np.ones(1)
@@ -115,6 +114,17 @@ def _fit_ar(v: np.ndarray, dof_factor: float = 1.0):
     D, s2 = best
     ratio = s2 / float(D.sum()) ** 2 / r[0] if abs(D.sum()) > 0 else float("inf")
     return D, s2 * dof_factor, ratio
+
+
+def _autocov(v: np.ndarray, pmax: int) -> np.ndarray:
+    """``sum_t v_t v_(t+k)``, ``k = 0..pmax`` (direct for few lags, else by FFT)."""
+    if pmax <= 16 or v.size < 4096:
+        return np.array([float(np.dot(v[:v.size - k], v[k:])) for k in range(pmax + 1)])
+    from scipy.fft import irfft, next_fast_len, rfft
+
+    nf = next_fast_len(v.size + pmax + 1, real=True)
+    V = rfft(v, nf)
+    return irfft(V.real ** 2 + V.imag ** 2, nf)[:pmax + 1]
 
 
 def _anticausal(col: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -161,8 +171,17 @@ def _noise_gram(cols: Sequence[np.ndarray | None], resid: np.ndarray, n_free_sha
             W[:, j] = ones
         else:
             W[:, j] = _anticausal(np.asarray(c, dtype=float), D)
-    S = s2 * (W.T @ W)
-    return S, D, s2, ratio
+    return s2 * _gram(W), D, s2, ratio
+
+
+def _gram(W: np.ndarray) -> np.ndarray:
+    """``W^T W`` with one BLAS thread (memory bound; threaded BLAS is much slower on a loaded machine)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return W.T @ W
+    with threadpool_limits(limits=1, user_api="blas"):
+        return W.T @ W
 
 
 def _null_basis(cons, S: np.ndarray, P: int):

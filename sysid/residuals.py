@@ -11,7 +11,8 @@ products stay within its own record, means removed per experiment):
   ``tau = -L..L`` (``tau > 0``: the input leads, as unmodelled dynamics do; ``tau < 0``: the
   residual leads the input, as with feedback), with the 99 % band ``+- 2.576 sqrt(P / N)``,
   ``P = sum_k rho_u(k) rho_v(k)`` (Ljung eq. 16.64: the band of an input independent of the
-  residual, valid for a coloured residual and a coloured input; summed over ``|k| <= 10 L``).
+  residual, valid for a coloured residual and a coloured input; Bartlett-tapered over
+  ``|k| <= 10 L``).
 
 Verdict: white if at most 5 % of the autocorrelation lags lie outside the band, independent of
 the input if at most 5 % of the cross-correlation lags do (under the null hypothesis 1 % lie
@@ -97,13 +98,19 @@ class ResidualAnalysis:
                 "white": self.white, "independent": self.independent, "verdict": self.verdict}
 
 
-def _xcorr(a: np.ndarray, b: np.ndarray, K: int) -> np.ndarray:
-    """``c(tau) = sum_t a_t b_(t+tau)``, ``tau = -K..K`` (FFT, zero padded)."""
-    n = a.size
-    nf = 1 << int(math.ceil(math.log2(max(n + K + 1, 2))))
-    A = np.fft.rfft(a, nf)
-    B = np.fft.rfft(b, nf)
-    c = np.fft.irfft(np.conj(A) * B, nf)
+def _spectra(a: np.ndarray, b: np.ndarray, K: int):
+    """Real FFTs of ``a`` and ``b`` zero padded to a fast length >= ``N + K + 1``."""
+    from scipy.fft import next_fast_len, rfft
+
+    nf = next_fast_len(a.size + K + 1, real=True)
+    return rfft(a, nf), rfft(b, nf), nf
+
+
+def _lags(A: np.ndarray, B: np.ndarray, nf: int, K: int) -> np.ndarray:
+    """``c(tau) = sum_t a_t b_(t+tau)``, ``tau = -K..K``, from the spectra of :func:`_spectra`."""
+    from scipy.fft import irfft
+
+    c = irfft(np.conj(A) * B, nf)
     return np.r_[c[nf - K:], c[:K + 1]] if K > 0 else c[:1]
 
 
@@ -135,9 +142,10 @@ def residual_analysis(inputs: Sequence[np.ndarray], residuals: Sequence[np.ndarr
     for u0, v0 in zip(inputs, residuals):
         u = np.asarray(u0, dtype=float) - float(np.mean(u0))
         v = np.asarray(v0, dtype=float) - float(np.mean(v0))
-        cvv += _xcorr(v, v, Ka)
-        cuu += _xcorr(u, u, Ka)
-        cuv += _xcorr(u, v, L)
+        U, V, nf = _spectra(u, v, Ka)
+        cvv += _lags(V, V, nf, Ka)
+        cuu += _lags(U, U, nf, Ka)
+        cuv += _lags(U, V, nf, Ka)[Ka - L:Ka + L + 1]
         N += v.size
     vv, uu = cvv[Ka], cuu[Ka]
     if not (vv > 0 and uu > 0):
