@@ -243,7 +243,28 @@ def test_identification_pages_are_drawn_from_the_stored_traces(identified, monke
     monkeypatch.setattr("mmtool.sysid.simulate.lsim_ct", boom)
     data, r = render_report(identify=identified)
     assert "identification x: time series" in r.titles and "identification x: Bode" in r.titles
+    assert "identification x: residuals" in r.titles
     assert not any(NO_TRACES in m for m in r.missing) and pdf_pages(data) == r.pages
+
+
+def test_residual_figure_draws_the_stored_residual_tests(identified):
+    """One row (autocorrelation, cross-correlation) per dynamic group, from ``result.residuals``;
+    results without them get a note, not a computation."""
+    from mmtool.reports.figures import identification_residuals
+    from mmtool.reports.pdf import identification_traces
+
+    traces, _ = identification_traces(identified)
+    trs = traces["x"]
+    fig = identification_residuals(trs, identified)
+    assert len(fig.axes) == 2 * len(trs)
+    first = next(ds for ds in identified["datasets"] if ds["id"] == trs[0].stored.dataset)
+    stored = first["result"]["residuals"]
+    line = fig.axes[0].collections[0]  # the autocorrelation stems, as stored
+    assert [float(s[1][1]) for s in line.get_segments()] == stored["auto"]
+    old = {**identified, "datasets": [{**ds, "result": {k: v for k, v in ds["result"].items() if k != "residuals"}}
+                                      for ds in identified["datasets"]]}
+    fig = identification_residuals(trs, old)
+    assert len(fig.axes) == 1 and "no residual tests" in fig.axes[0].texts[0].get_text()
 
 
 def test_results_without_traces_get_a_note_not_computation(identified, monkeypatch):

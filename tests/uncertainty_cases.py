@@ -9,7 +9,9 @@ Models (1 kHz, 20 s, chirp 5-100 Hz, output noise 5 % of the output rms):
 - ``lowpass2``: the micro active loop ``K 1.3, zeta 0.45, fc 26.87 Hz`` (SRIVC, zeta free);
 - ``lowpass2-fixed``: the macro-like loop ``K 1.25, zeta 1, fc 3.2 Hz`` with ``zeta`` fixed
   (SRIVC + output error), chirp 0.5-20 Hz;
-- ``flexure``: ``m 1.8 kg, c 30 N s/m, k 15000 N/m`` in contact with ``k_env 20000 N/m``.
+- ``flexure``: ``m 1.8 kg, c 30 N s/m, k 15000 N/m`` in contact with ``k_env 20000 N/m``;
+- ``lowpass2-joint``: the ``lowpass2`` loop fitted jointly on two 20 s recordings, one with the
+  given noise, one with white noise of twice the level (one offset and noise model each).
 
 Noise: ``white``, ``ar0.5``, ``ar0.8``, ``ar0.9`` (first-order autoregressive, pole given),
 ``arma2`` (``(1 + 0.5 q^-1) / (1 - 1.5 q^-1 + 0.7 q^-2)``, a resonant second-order ARMA).
@@ -29,7 +31,8 @@ NOISES = {"white": ([1.0], [1.0]), "ar0.5": ([1.0], [1.0, -0.5]), "ar0.8": ([1.0
           "ar0.9": ([1.0], [1.0, -0.9]), "arma2": ([1.0, 0.5], [1.0, -1.5, 0.7])}
 TRUTH = {"lowpass2": {"K": 1.3, "zeta": 0.45, "fc_hz": 26.87},
          "lowpass2-fixed": {"K": 1.25, "fc_hz": 3.2},
-         "flexure": {"m": 1.8, "c": 30.0, "k": 15000.0}}
+         "flexure": {"m": 1.8, "c": 30.0, "k": 15000.0},
+         "lowpass2-joint": {"K": 1.3, "zeta": 0.45, "fc_hz": 26.87}}
 K_ENV = 20000.0
 
 
@@ -58,7 +61,16 @@ def recording(model: str, noise: str, seed: int, *, duration: float = 20.0,
     return Experiment(u, y + 0.01 * float(np.std(y)) + v, dt, f"{model} {noise} seed {seed}")
 
 
-def fit(model: str, exp: Experiment):
+def data(model: str, noise: str, seed: int, **kw):
+    """The recording(s) one run of ``model`` fits."""
+    if model == "lowpass2-joint":
+        return [recording("lowpass2", noise, seed, **kw),
+                recording("lowpass2", "white", seed + 10_000, noise_rel=2 * kw.get("noise_rel", 0.05),
+                          **{k: v for k, v in kw.items() if k != "noise_rel"})]
+    return recording(model, noise, seed, **kw)
+
+
+def fit(model: str, exp):
     if model == "flexure":
         return identify_flexure(exp, k_env=K_ENV)
     if model == "lowpass2-fixed":
@@ -71,7 +83,7 @@ def zscores(model: str, noise: str, seeds, **kw) -> dict[str, dict[str, np.ndarr
     names = list(TRUTH[model])
     z = {"honest": {n: [] for n in names}, "white": {n: [] for n in names}}
     for s in seeds:
-        r = fit(model, recording(model, noise, s, **kw))
+        r = fit(model, data(model, noise, s, **kw))
         for n in names:
             err = r.value(n) - TRUTH[model][n]
             z["honest"][n].append(err / r.std(n))
@@ -84,4 +96,4 @@ def summary(z: np.ndarray) -> tuple[float, float]:
     return float(np.std(z, ddof=1)), float(np.mean(np.abs(z) < 2.0))
 
 
-__all__ = ["NOISES", "TRUTH", "K_ENV", "recording", "fit", "zscores", "summary"]
+__all__ = ["NOISES", "TRUTH", "K_ENV", "recording", "data", "fit", "zscores", "summary"]
