@@ -11,7 +11,7 @@ Models (1 kHz, 20 s, chirp 5-100 Hz, output noise 5 % of the output rms):
   (SRIVC + output error), chirp 0.5-20 Hz;
 - ``flexure``: ``m 1.8 kg, c 30 N s/m, k 15000 N/m`` in contact with ``k_env 20000 N/m``;
 - ``lowpass2-joint``: the ``lowpass2`` loop fitted jointly on two 20 s recordings, one with the
-  given noise, one with white noise of twice the level (one offset and noise model each).
+  given noise, one with white noise of the same level (one offset and noise model each).
 
 Noise: ``white``, ``ar0.5``, ``ar0.8``, ``ar0.9`` (first-order autoregressive, pole given),
 ``arma2`` (``(1 + 0.5 q^-1) / (1 - 1.5 q^-1 + 0.7 q^-2)``, a resonant second-order ARMA).
@@ -65,8 +65,7 @@ def data(model: str, noise: str, seed: int, **kw):
     """The recording(s) one run of ``model`` fits."""
     if model == "lowpass2-joint":
         return [recording("lowpass2", noise, seed, **kw),
-                recording("lowpass2", "white", seed + 10_000, noise_rel=2 * kw.get("noise_rel", 0.05),
-                          **{k: v for k, v in kw.items() if k != "noise_rel"})]
+                recording("lowpass2", "white", seed + 10_000, **kw)]
     return recording(model, noise, seed, **kw)
 
 
