@@ -268,12 +268,12 @@ def test_cli_tune_reports_margins_and_the_interface(plant_file, tmp_path):
 
 def test_cli_unmet_delay_margin_exits_3_and_writes_nothing(plant_file, tmp_path):
     out = tmp_path / "t.json"
-    r = RUNNER.invoke(app, ["tune", str(plant_file), "--arch", "lf", "--method", "manual", "--robot-period",
-                            "0.008", "--robot-delay", "0.004", "--min-delay-margin", "0.5", "--json", str(out),
-                            "-q"])
+    r = RUNNER.invoke(app, ["tune", str(plant_file), "--arch", "rb", "--robot-period", "0.008", "--robot-delay",
+                            "0.004", "--min-delay-margin", "5", "--starts", "1", "--tol", "0.25", "--json",
+                            str(out), "-q"])
     assert r.exit_code == 3, r.output
-    assert "lf on axis x (manual): the macro loop's delay margin" in r.output
-    assert not out.exists()
+    assert "the macro loop's delay margin" in r.output and "below the required 5e+03 ms" in r.output
+    assert len(r.output.strip().splitlines()) == 1 and not out.exists()
 
 
 def test_robust_margins_are_the_worst_variant_per_loop(ax):
@@ -287,3 +287,13 @@ def test_robust_margins_are_the_worst_variant_per_loop(ax):
         assert w.loops[loop].delay_s == min(m.loops[loop].delay_s for m in per.values())
     assert w.label in per and w.stable == all(m.stable for m in per.values())
     assert w.spectral_radius == max(m.spectral_radius for m in per.values())
+
+
+def test_manual_recipe_stops_where_the_delay_margin_binds(ax):
+    rob = RobotInterface(8e-3, 4e-3)
+    free = tune(ax, arch="lf", method="manual", robot=rob, min_delay_margin=0.0)
+    need = 1.5 * free.margins.loops["macro"].delay_s  # more than the recipe's own design keeps
+    r = tune(ax, arch="lf", method="manual", robot=rob, min_delay_margin=need)
+    assert r.gains["k_p"] < free.gains["k_p"]
+    assert need <= r.margins.loops["macro"].delay_s < 1.05 * need
+    assert any(n.startswith("step 2 stopped below the 10 % overshoot target by a requirement") for n in r.notes)

@@ -58,7 +58,7 @@ def _first_crossing(fun, lo: float, hi: float, *, grow: float = 2.0, n_bisect: i
 
 
 def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None,
-              lag=None) -> tuple[dict[str, float], list[str]]:
+              lag=None, accept=None) -> tuple[dict[str, float], list[str]]:
     """The paper's manual tuning recipe of the lf architecture.
 
     Step 1 (macro held, ``k_p = k_d = 0``): the largest force gain ``1/c_F`` whose force
@@ -68,7 +68,10 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None,
     whose force overshoot stays at or below ``step2_overshoot`` (10 %), the loop stable.
 
     ``lag`` (:class:`~mmtool.tuning.interface.CommandLag`): the command delays of the robot
-    interface; the recipe runs on the same model as the H-infinity tuning.
+    interface; the recipe runs on the same model as the H-infinity tuning.  ``accept(gains) ->
+    None | str`` is a further requirement (the delay margin, docs/tuning.md section 9): step 2
+    then raises ``k_p`` only as long as it holds, and stops below the overshoot target if it
+    binds first (the notes say so).
 
     Returns
     -------
@@ -98,15 +101,25 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None,
         raise InfeasibleError("manual lf recipe step 1: the force step never overshoots up to 1/c_F = 10 m/(N s)")
     c_F = 1.0 / g1
 
+    refused: list[tuple[float, str]] = []
+
     def os2(kp: float) -> float:
         gains = {"c_F": c_F, "k_p": kp, "k_d": ratio * kp, "T_filter": T}
         A, B, C, D = closed_loop_matrices(axis, "lf", gains, outputs=["F"], lag=lag)
         if spectral_abscissa(A) >= 0:
             return math.inf
-        return step_overshoot(A, B[:, [0]], C, D[:, [0]]) - rc["step2_overshoot"]
+        over = step_overshoot(A, B[:, [0]], C, D[:, [0]]) - rc["step2_overshoot"]
+        if over <= 0 and accept is not None:
+            why = accept(gains)
+            if why:
+                refused.append((kp, why))
+                return 1.0
+        return over
 
     kp_lo = 1e-3
     if os2(kp_lo) > 0:
+        if refused:
+            raise InfeasibleError(f"manual lf recipe step 2: already at k_p = {kp_lo:g} 1/s {refused[-1][1]}")
         raise InfeasibleError(f"manual lf recipe step 2: k_p = {kp_lo:g} 1/s already overshoots by more than "
                               f"{100 * rc['step2_overshoot']:g} %")
     kp, kp_hi = _first_crossing(os2, kp_lo, 1e4)
@@ -123,4 +136,8 @@ def manual_lf(axis: AxisPlant, *, recipe: Mapping[str, float] | None = None,
     ]
     if not math.isfinite(kp_hi):
         notes.append("step 2: the overshoot never reached the target up to k_p = 1e4 1/s")
+    bound = [w for k, w in refused if k >= kp_hi * (1 - 1e-9)] if math.isfinite(kp_hi) else []
+    if bound:
+        notes.append(f"step 2 stopped below the {100 * rc['step2_overshoot']:g} % overshoot target by a "
+                     f"requirement: at k_p = {kp_hi:.6g} 1/s {bound[-1]}")
     return gains, notes

@@ -298,7 +298,9 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
     for attempt in range(3):
         design = _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts,
-                         warm_starts, seed, rel_tol, lag, accept if required is not None else None, progress)
+                         warm_starts, seed, rel_tol, lag, accept if required is not None else None,
+                         (lambda g: margins_of(g, False).shortfall(required)) if required is not None else None,
+                         progress)
         margins = margins_of(design[0], True)
         if lag is None:
             break
@@ -357,13 +359,13 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
 
 def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts, warm_starts,
-            seed, rel_tol, lag, accept, progress):
+            seed, rel_tol, lag, accept, accept_gains, progress):
     """One design on the model with the command delays ``lag``: ``(gains, wco_F [rad/s] or None,
     the weights it is judged by, weight-loop history, notes)``."""
     notes: list[str] = []
     history: tuple = ()
     if method == "manual":
-        gains, notes = manual_lf(ax, lag=lag)
+        gains, notes = manual_lf(ax, lag=lag, accept=accept_gains)
         wl_wco, _ = design_wco(ax, arch, gains, weights, lag=lag)
         ws_eval = weights.with_wco(wl_wco) if wl_wco is not None else weights
         notes.append("gamma and wco_F_hz of the manual design: the largest w_co,F at which this fixed design "
