@@ -34,6 +34,9 @@ __all__ = [
     "AxisPlant",
     "Plant",
     "PAPER_TABLE",
+    "PAPER_MACRO_FIT",
+    "TRUE_MACRO_TABLE",
+    "DEFAULT_ROBOT",
     "default_plant",
     "AXES",
 ]
@@ -48,6 +51,22 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
               k_low=15e3, k_high=30e3, k_env=30e3),
     "z": dict(K_M=1.25, zeta_M=1.0, fc_M_hz=3.19, K_mua=1.30, zeta_mua=0.42, fc_mua_hz=20.71,
               k_low=20e3, k_high=40e3, k_env=60e3),
+}
+
+#: The paper's model fit of its macro table (simulation fit %, mean and std over the workspace
+#: positions); its table is a delay-free lowpass2 fit with zeta = 1 (``docs/models.md`` section 7).
+PAPER_MACRO_FIT: dict[str, float] = {"fit_percent": 91.6, "std": 0.6}
+
+#: The TRUE macro velocity loop of the shipped default plant, per axis: the K_M, fc_M (zeta_M = 1)
+#: whose emulated macro sweeps, through :data:`DEFAULT_ROBOT`, give back the paper's
+#: :data:`PAPER_TABLE` macro values under the paper's delay-free lowpass2 fit with zeta = 1
+#: (inferred by :func:`mmtool.emulator.interface_inference.infer_interface`; ``docs/models.md``
+#: section 7, ``benchmarks/infer_interface.py``).  The paper's values are that fit, so its lag is
+#: not counted twice: the plant's macro is this one and its delay-free fit is the paper's.
+TRUE_MACRO_TABLE: dict[str, dict[str, float]] = {
+    "x": dict(K_M=1.1614, zeta_M=1.0, fc_M_hz=3.4935),
+    "y": dict(K_M=1.1707, zeta_M=1.0, fc_M_hz=3.4819),
+    "z": dict(K_M=1.1614, zeta_M=1.0, fc_M_hz=3.4819),
 }
 
 #: Labelled assumptions of the shipped default plant (not in the paper; ``docs/models.md`` section 7).
@@ -287,6 +306,11 @@ class RobotInterface:
 #: The interface assumed when a plant declares none: every controller sample, no latency.
 IDEAL_INTERFACE = RobotInterface(period_s=None, delay_s=0.0)
 
+#: The robot interface of the shipped default plant: a 125 Hz streaming interface (8 ms command
+#: period) and the latency inferred from the paper's macro fit, 1 ms (``docs/models.md`` section 7;
+#: ``benchmarks/infer_interface.py`` recomputes it, with :data:`TRUE_MACRO_TABLE`).
+DEFAULT_ROBOT = RobotInterface(period_s=0.008, delay_s=0.001)
+
 
 @dataclass(frozen=True)
 class AxisPlant:
@@ -452,8 +476,12 @@ class Plant:
 
 
 def default_axis(axis: str = "x", *, stiffness: str = "low") -> AxisPlant:
-    """The paper's identified values for ``axis`` plus the brief's labelled assumptions.
+    """The shipped default plant's ``axis``: the paper's identified values, its robot interface
+    and the labelled assumptions (``docs/models.md`` section 7).
 
+    The macro is the TRUE one (:data:`TRUE_MACRO_TABLE`) behind the paper's delay-free fit
+    (:data:`PAPER_TABLE`), with the robot interface :data:`DEFAULT_ROBOT` (8 ms period, 1 ms
+    latency) inferred with it.  Micro, flexure stiffnesses and ``k_env`` are the paper's.
     Passive-side mass 0.3 kg + 1.5 kg payload (m = 1.8 kg) and flexure damping
     c = 30 N s/m are assumptions (not in the paper).
     """
@@ -462,16 +490,18 @@ def default_axis(axis: str = "x", *, stiffness: str = "low") -> AxisPlant:
     if stiffness not in ("low", "high"):
         raise PlantError(f"flexure stiffness {stiffness!r} unknown (use 'low' or 'high')")
     p = PAPER_TABLE[axis]
+    t = TRUE_MACRO_TABLE[axis]
     m = PASSIVE_MASS_KG + PAYLOAD_KG
     variants = {v: Flexure(m=m, c=FLEXURE_DAMPING, k=p[f"k_{v}"]) for v in ("low", "high")}
     return AxisPlant(
-        macro=LowPass2.from_fc_hz(p["K_M"], p["zeta_M"], p["fc_M_hz"]),
+        macro=LowPass2.from_fc_hz(t["K_M"], t["zeta_M"], t["fc_M_hz"]),
         micro_active=LowPass2.from_fc_hz(p["K_mua"], p["zeta_mua"], p["fc_mua_hz"]),
         flexure=variants[stiffness],
         env=Environment(p["k_env"]),
         rom_m=ROM_M,
         v_max=V_MAX,
         flexure_variants=variants,
+        robot=DEFAULT_ROBOT,
     )
 
 
@@ -486,6 +516,16 @@ def default_plant(*, stiffness: str = "low") -> Plant:
                 "payload_kg": PAYLOAD_KG,
                 "flexure_damping_Ns_per_m": FLEXURE_DAMPING,
                 "note": "passive-side mass and flexure damping are not in the paper",
+            },
+            "inferred": {
+                "robot": DEFAULT_ROBOT.to_dict(),
+                "macro": {a: {"K": v["K_M"], "zeta": v["zeta_M"], "fc_hz": v["fc_M_hz"]}
+                          for a, v in TRUE_MACRO_TABLE.items()},
+                "paper_macro_fit": {a: {"K": v["K_M"], "zeta": v["zeta_M"], "fc_hz": v["fc_M_hz"]}
+                                    for a, v in PAPER_TABLE.items()},
+                "note": ("robot interface (125 Hz streaming, latency) and the true macro inferred so "
+                         "that the paper's delay-free macro fit (paper_macro_fit, fit 91.6 +- 0.6 %) "
+                         "is reproduced; docs/models.md section 7"),
             },
             "default_flexure": stiffness,
         },

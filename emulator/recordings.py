@@ -24,6 +24,10 @@
   at every position (a ``k_env`` map, relative scatter 2 % around the plant's
   value, which holds exactly at the working location).
 
+Every recording goes through the axis's robot interface (``AxisPlant.interface``: the robot
+takes a new command every ``period_s`` and applies it ``delay_s`` later; ``docs/models.md``
+section 9), as a real lab's would; ``truth.json`` records it per axis.
+
 Sensor noise and quantization (see :data:`LAB_SENSORS`) give signal-to-noise
 ratios of about 30-40 dB on the swept outputs; every dataset's SNR is stored in
 ``truth.json``.  Everything is seeded: equal seeds give byte-identical files.
@@ -40,12 +44,13 @@ import numpy as np
 
 from .. import io as mio
 from ..errors import OptionError
-from ..models import AXES, AxisPlant, Environment, Flexure, LowPass2, Plant
+from ..models import AXES, AxisPlant, Environment, Flexure, LowPass2, Plant, RobotInterface
 from ..progress import Progress, report
 from .plant import AxisEmulator, EmulatorConfig, Recording
 
-__all__ = ["LAB_SENSORS", "WORKSPACE_CENTER", "WORKSPACE_SIZE", "RecordingPlan",
-           "RecordingsResult", "workspace_positions", "make_identification_recordings"]
+__all__ = ["LAB_SENSORS", "WORKSPACE_CENTER", "WORKSPACE_SIZE", "MANIFEST_INTERFACE_KEYS", "RecordingPlan",
+           "RecordingsResult", "workspace_positions", "lab_config", "macro_chirp", "macro_sweep",
+           "make_identification_recordings"]
 
 #: Sensor noise (std) and quantization of the emulated lab (SI units).
 LAB_SENSORS = EmulatorConfig(
@@ -62,6 +67,12 @@ LAB_SENSORS = EmulatorConfig(
 #: force-controlled experiments, X = 0.45 m, Y = 0.1 m) and its size (200 x 600 x 300 mm).
 WORKSPACE_CENTER = (0.45, 0.10, 0.30)
 WORKSPACE_SIZE = (0.20, 0.60, 0.30)
+
+#: Whether the generated manifest asks identification for the robot interface: ``[setup]
+#: robot_period_s`` (the axes' common command period) and ``robot_delay_s = "auto"``, ``delay =
+#: "auto"`` on every macro dataset, and ``[[expect]]`` entries for the macro input delay.  Off
+#: until the manifest parser knows these keys (``docs/models.md`` section 9).
+MANIFEST_INTERFACE_KEYS = False
 
 
 def workspace_positions(n: int) -> list[tuple[float, float, float]]:
@@ -202,10 +213,51 @@ def _smooth_pulse(n: int) -> np.ndarray:
     return w / w.mean()
 
 
+def lab_config(plan: RecordingPlan, interface: RobotInterface) -> EmulatorConfig:
+    """The emulator options of a recording: the plan's sensors at its sample rate, through the
+    robot interface ``interface`` (period and latency [s])."""
+    return replace(plan.sensors, dt=1.0 / float(plan.rate_hz), robot_period=interface.period_s,
+                   robot_delay=interface.delay_s)
+
+
+def macro_chirp(plan: RecordingPlan):
+    """The macro sweep's velocity command of ``plan`` (a :class:`~mmtool.sysid.excitation.Chirp`, m/s)."""
+    from ..sysid.excitation import chirp
+
+    return chirp(f0_hz=plan.macro_f_hz[0], f1_hz=plan.macro_f_hz[1], duration=plan.macro_duration,
+                 rate_hz=float(plan.rate_hz), amplitude=plan.macro_amplitude, method="linear",
+                 fade=plan.fade, rest=plan.rest)
+
+
+def macro_sweep(axis: AxisPlant, plan: RecordingPlan | None = None, *,
+                seed: int | np.random.SeedSequence = 0) -> Recording:
+    """One macro sweep of ``axis`` as the recordings make it: the plan's chirp on the robot's
+    velocity command, through the axis's robot interface, with the plan's sensors.
+
+    Parameters
+    ----------
+    axis : AxisPlant
+        The axis (its ``macro`` and ``interface`` matter).
+    plan : RecordingPlan, optional
+        Chirp and sensors (default :class:`RecordingPlan()`).
+    seed : int or SeedSequence
+        Seed of the sensor noise.
+
+    Returns
+    -------
+    Recording
+        Commands ``u_M`` [m/s], measured robot velocity ``vM`` [m/s] among the channels.
+    """
+    plan = plan if plan is not None else RecordingPlan()
+    em = AxisEmulator(axis, lab_config(plan, axis.interface))
+    return em.run_open_loop(macro_chirp(plan).u, 0.0, seed=seed)
+
+
 def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: int = 0,
                                    plan: RecordingPlan | None = None, name: str = "emulated",
                                    description: str | None = None, csv_digits: int = 9,
-                                   progress: Progress | None = None) -> RecordingsResult:
+                                   progress: Progress | None = None,
+                                   interface_keys: bool | None = None) -> RecordingsResult:
     """Emulate the identification experiments of a lab and write them with a manifest.
 
     Parameters
@@ -226,6 +278,9 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         Significant digits in the CSV files.
     progress : callable, optional
         ``progress("emulate recordings", done, total)`` after every recording.
+    interface_keys : bool, optional
+        Write the robot-interface keys of the manifest (see :data:`MANIFEST_INTERFACE_KEYS`,
+        the default).
 
     Returns
     -------
@@ -234,12 +289,20 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     import tomli_w
 
     plan = plan if plan is not None else RecordingPlan()
+    interface_keys = MANIFEST_INTERFACE_KEYS if interface_keys is None else bool(interface_keys)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise OptionError(f"seed (--seed): must be an integer >= 0, got {seed!r}")
     seed = int(seed)
     axes = list(plan.axes) if plan.axes is not None else list(plant.axes)
     for a in axes:
         plant.axis(a)
+    robot_period = None
+    if interface_keys:
+        periods = sorted({plant.axis(a).interface.period(1.0 / float(plan.rate_hz)) for a in axes})
+        if len(periods) != 1:
+            raise OptionError(f"the recorded axes have different robot periods ({', '.join(f'{p:g}' for p in periods)} s); "
+                              f"the manifest's [setup] robot_period_s takes one: record them separately (--axes)")
+        robot_period = periods[0]
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OptionError(f"--out {out}: exists and is not a folder; choose a folder")
@@ -247,7 +310,6 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     from ..sysid.excitation import chirp
 
     fs = float(plan.rate_hz)
-    cfg = replace(plan.sensors, dt=1.0 / fs)
     positions = workspace_positions(plan.positions)
     work_loc = positions[0]
     ss = np.random.SeedSequence(seed)
@@ -259,7 +321,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         return chirp(f0_hz=f_hz[0], f1_hz=f_hz[1], duration=duration, rate_hz=fs, amplitude=amplitude,
                      method="linear", fade=plan.fade, rest=plan.rest)
 
-    macro_ch = sweep(plan.macro_f_hz, plan.macro_duration, plan.macro_amplitude)
+    macro_ch = macro_chirp(plan)
     micro_ch = sweep(plan.micro_f_hz, plan.micro_duration, plan.micro_amplitude)
 
     datasets: list[dict[str, Any]] = []
@@ -288,6 +350,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
 
     for ax_name in axes:
         ax = plant.axis(ax_name)
+        cfg = lab_config(plan, ax.interface)  # the robot takes every command through its interface
         variants = dict(ax.flexure_variants) or {"nominal": ax.flexure}
         sel = [v for v in plan.variants if v in variants] if ax.flexure_variants else ["nominal"]
         missing = [v for v in plan.variants if ax.flexure_variants and v not in variants]
@@ -303,6 +366,9 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         kenv = [ax.k_env] + [ax.k_env * (1.0 + prng.normal(0.0, plan.spread_k_env))
                              for _ in positions[1:]]
         # ---- macro sweeps
+        # input delay a fit of these sweeps should find: the latency plus the robot's hold
+        # beyond the controller's own zero-order hold (docs/models.md section 9)
+        tau = ax.interface.delay_s + 0.5 * (ax.interface.period(cfg.dt) - cfg.dt)
         for i, loc in enumerate(positions):
             em = AxisEmulator(replace(ax, macro=macro_vars[i]), cfg)
             for r in range(1, plan.repetitions + 1):
@@ -310,10 +376,14 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                 rec = em.run_open_loop(macro_ch.u, 0.0, seed=next(noise_seeds))
                 rel = f"{ax_name}/macro_p{i + 1:02d}_r{r}.csv.gz"
                 write(rec, rel, {"u": "u_M", "v": "vM"})
-                datasets.append({"id": did, "model": "lowpass2", "axis": ax_name, "role": "macro",
-                                 "file": rel, "time": "t", "input": "u", "output": "v",
-                                 "zeta": float(ax.macro.zeta), "location": list(loc), "repetition": r})
+                ds = {"id": did, "model": "lowpass2", "axis": ax_name, "role": "macro",
+                      "file": rel, "time": "t", "input": "u", "output": "v",
+                      "zeta": float(ax.macro.zeta), "location": list(loc), "repetition": r}
+                if interface_keys:
+                    ds["delay"] = "auto"
+                datasets.append(ds)
                 truth_datasets[did] = {"model": "lowpass2", "params": macro_vars[i].to_dict(),
+                                       "robot": ax.interface.to_dict(), "input_delay_s": tau,
                                        "snr_db": _snr_db(rec.measured["vM"], rec.true["vM"])}
                 tick()
         # ---- micro active sweeps (working location, free air)
@@ -396,7 +466,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         t_ax = AxisPlant(macro=mean_macro, micro_active=ax.micro_active,
                          flexure=variants[sel[0]], env=ax.env, rom_m=ax.rom_m, v_max=ax.v_max,
                          macro_variants=tuple(macro_vars),
-                         flexure_variants={v: variants[v] for v in sel},
+                         flexure_variants={v: variants[v] for v in sel}, robot=ax.interface,
                          extra={"macro_locations": [list(p) for p in positions],
                                 "env_map": env_map, "location": list(work_loc)}).to_dict()
         truth_axes[ax_name] = t_ax
@@ -409,6 +479,10 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
 
         expect("macro", "fc_hz", mean_macro.fc_hz, 0.01)
         expect("macro", "K", mean_macro.K, 0.02)
+        if interface_keys:
+            # a tenth of the controller period, or 5 % (the delay identification's accuracy)
+            expects.append({"axis": ax_name, "role": "macro", "param": "delay_s", "value": float(tau),
+                            "rel_tol": 0.05, "abs_tol": 0.1 * cfg.dt})
         expect("micro_active", "fc_hz", ax.micro_active.fc_hz, 0.01)
         expect("micro_active", "zeta", ax.micro_active.zeta, 0.03)
         expect("micro_active", "K", ax.micro_active.K, 0.02)
@@ -429,10 +503,14 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         "default_flexure": sel[0],
         "intersample": "zoh",
     }
+    if interface_keys:
+        setup["robot_period_s"] = robot_period
+        setup["robot_delay_s"] = "auto"
     manifest = {"setup": setup, "dataset": datasets, "expect": expects}
     truth = {"axes": truth_axes,
              "meta": {"emulated": True, "generator": "mmtool.emulator.recordings.make_identification_recordings",
-                      "seed": seed, "plan": plan.to_dict(), "sensors": cfg.to_dict(),
+                      "seed": seed, "plan": plan.to_dict(), "sensors": replace(plan.sensors, dt=1.0 / fs).to_dict(),
+                      "robot": {a: plant.axis(a).interface.to_dict() for a in axes},
                       "source_plant": plant.to_dict()},
              "datasets": truth_datasets}
     mpath = mio.atomic_write_text(out / "manifest.toml", tomli_w.dumps(mio.to_jsonable(manifest)))

@@ -103,7 +103,10 @@ def test_noise_free_recordings_identify_to_round_off(tmp_path):
     from mmtool.sysid.stiffness import identify_stiffness
 
     plan = RecordingPlan(**{**SMALL, "positions": 1}, sensors=EmulatorConfig())
-    make_identification_recordings(default_plant(), tmp_path, seed=0, plan=plan, csv_digits=17)
+    # an ideal robot interface: the delay-free fit is then exact (through the default plant's
+    # interface it is biased, as the paper's is: tests/test_interface_inference.py)
+    ideal = default_plant().with_robot(period_s=None, delay_s=0.0)
+    make_identification_recordings(ideal, tmp_path, seed=0, plan=plan, csv_digits=17)
     man = tomllib.loads((tmp_path / "manifest.toml").read_text())
     truth = json.loads((tmp_path / "truth.json").read_text())["datasets"]
     byid = {d["id"]: d for d in man["dataset"]}
@@ -160,3 +163,53 @@ def test_cli_emulate_identification(tmp_path):
     assert r.exit_code == 2 and "axis 'w' not in" in r.output
     r = runner.invoke(app, ["emulate", "identification", str(tmp_path / "missing.json"), "--out", str(tmp_path)])
     assert r.exit_code == 1 and "not found" in r.output and "Traceback" not in r.output
+
+
+def test_recordings_go_through_the_axis_robot_interface(tmp_path):
+    """The robot takes every command through the axis's interface; truth.json records it; the
+    manifest asks for it only when told (its keys wait for the manifest parser)."""
+    from dataclasses import replace
+
+    from mmtool.emulator.recordings import lab_config, macro_sweep
+    from mmtool.models import DEFAULT_ROBOT, LowPass2, RobotInterface
+
+    plan = RecordingPlan(**{**SMALL, "positions": 1}, sensors=EmulatorConfig())
+    plant = default_plant()
+    make_identification_recordings(plant, tmp_path / "a", seed=0, plan=plan, csv_digits=17)
+    truth = json.loads((tmp_path / "a" / "truth.json").read_text())
+    assert truth["axes"]["x"]["robot"] == DEFAULT_ROBOT.to_dict() == {"period_s": 0.008, "delay_s": 0.001}
+    assert truth["meta"]["robot"]["x"] == DEFAULT_ROBOT.to_dict()
+    d = truth["datasets"]["x_macro_p01_r1"]
+    assert d["robot"] == DEFAULT_ROBOT.to_dict()
+    assert d["input_delay_s"] == pytest.approx(0.001 + 0.5 * (0.008 - 0.001))
+    man = tomllib.loads((tmp_path / "a" / "manifest.toml").read_text())
+    assert "robot_period_s" not in man["setup"] and "robot_delay_s" not in man["setup"]
+    assert all("delay" not in ds for ds in man["dataset"])
+    # the macro CSV is the sweep through the interface: held for 8 ms, applied 1 ms later
+    c = _csv(tmp_path / "a" / "x/macro_p01_r1.csv.gz")
+    ax = replace(plant.axis("x"), macro=LowPass2.from_dict(truth["axes"]["x"]["macro_variants"][0]))
+    rec = macro_sweep(ax, plan, seed=0)
+    assert np.allclose(c["v"], rec.measured["vM"], rtol=0, atol=1e-12)
+    u, applied = rec.commands["u_M"], rec.commands["u_M_applied"]
+    k = np.arange(1, len(u))
+    assert applied[0] == 0.0 and np.array_equal(applied[1:], u[(k - 1) // 8 * 8])
+    cfg = lab_config(plan, DEFAULT_ROBOT)
+    assert (cfg.robot_period, cfg.robot_delay, cfg.dt) == (0.008, 0.001, 1e-3)
+    ideal = macro_sweep(ax.with_robot(period_s=None, delay_s=0.0), plan, seed=0)
+    assert not np.allclose(ideal.measured["vM"], rec.measured["vM"], atol=1e-4)
+    # with the interface keys on: [setup] robot_period_s / robot_delay_s, delay = "auto", expects
+    make_identification_recordings(plant, tmp_path / "b", seed=0, plan=plan, interface_keys=True)
+    man = tomllib.loads((tmp_path / "b" / "manifest.toml").read_text())
+    assert man["setup"]["robot_period_s"] == 0.008 and man["setup"]["robot_delay_s"] == "auto"
+    assert all(ds.get("delay") == "auto" for ds in man["dataset"] if ds["role"] == "macro")
+    assert all("delay" not in ds for ds in man["dataset"] if ds["role"] != "macro")
+    (e,) = [e for e in man["expect"] if e["param"] == "delay_s"]
+    assert e["role"] == "macro" and e["value"] == pytest.approx(0.0045) and e["abs_tol"] == pytest.approx(1e-4)
+    # axes with different periods cannot share [setup] robot_period_s
+    two = Plant(axes={"x": plant.axis("x"),
+                      "y": plant.axis("y").with_robot(period_s=0.004)}, meta=plant.meta)
+    with pytest.raises(OptionError, match="different robot periods"):
+        make_identification_recordings(two, tmp_path / "c", seed=0, interface_keys=True,
+                                       plan=RecordingPlan(**{**SMALL, "axes": ("x", "y"), "positions": 1}))
+    assert not (tmp_path / "c").exists()  # nothing written
+    assert RobotInterface(0.008, 0.001) == DEFAULT_ROBOT
