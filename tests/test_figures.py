@@ -21,9 +21,9 @@ from mmtool.tuning.weights import paper_weights
 
 #: Fixed designs of the default X axis (from mmtool tune / the manual recipe; values rounded).
 GAINS = {
-    "unified": {"c_F_M": 1665.0, "c_F_mu": 579.0, "k_x": 0.3715, "c_x": -0.9664, "T_filter": 0.00862},
-    "lf": {"c_F": 1046.0, "k_p": 61.69, "k_d": 6.169, "T_filter": 0.01},
-    "rb": {"c_F": 2478.0},
+    "unified": {"c_F_M": 1570.0, "c_F_mu": 569.2, "k_x": 1.032, "c_x": -0.9664, "T_filter": 0.00871},
+    "lf": {"c_F": 1045.0, "k_p": 61.05, "k_d": 6.105, "T_filter": 0.01},
+    "rb": {"c_F": 2062.0},
 }
 WCO_HZ = {"unified": 100.0, "lf": 1.0, "rb": 13.0}
 
