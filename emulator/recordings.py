@@ -368,7 +368,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         # ---- macro sweeps
         # input delay a fit of these sweeps should find: the latency plus the robot's hold
         # beyond the controller's own zero-order hold (docs/models.md section 9)
-        tau = ax.interface.delay_s + 0.5 * (ax.interface.period(cfg.dt) - cfg.dt)
+        tau = round(ax.interface.delay_s + 0.5 * (ax.interface.period(cfg.dt) - cfg.dt), 12)
         for i, loc in enumerate(positions):
             em = AxisEmulator(replace(ax, macro=macro_vars[i]), cfg)
             for r in range(1, plan.repetitions + 1):
@@ -480,9 +480,10 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         expect("macro", "fc_hz", mean_macro.fc_hz, 0.01)
         expect("macro", "K", mean_macro.K, 0.02)
         if interface_keys:
-            # a tenth of the controller period, or 5 % (the delay identification's accuracy)
+            # within a quarter of a controller sample: the hold is not exactly its mean delay
+            # (noise-free, integer delays fit the x axis best near 4.4 ms for tau = 4.5 ms)
             expects.append({"axis": ax_name, "role": "macro", "param": "delay_s", "value": float(tau),
-                            "rel_tol": 0.05, "abs_tol": 0.1 * cfg.dt})
+                            "abs_tol": 0.25 * cfg.dt})
         expect("micro_active", "fc_hz", ax.micro_active.fc_hz, 0.01)
         expect("micro_active", "zeta", ax.micro_active.zeta, 0.03)
         expect("micro_active", "K", ax.micro_active.K, 0.02)

@@ -204,7 +204,7 @@ def test_recordings_go_through_the_axis_robot_interface(tmp_path):
     assert all(ds.get("delay") == "auto" for ds in man["dataset"] if ds["role"] == "macro")
     assert all("delay" not in ds for ds in man["dataset"] if ds["role"] != "macro")
     (e,) = [e for e in man["expect"] if e["param"] == "delay_s"]
-    assert e["role"] == "macro" and e["value"] == pytest.approx(0.0045) and e["abs_tol"] == pytest.approx(1e-4)
+    assert e["role"] == "macro" and e["value"] == pytest.approx(0.0045) and e["abs_tol"] == pytest.approx(2.5e-4)
     # axes with different periods cannot share [setup] robot_period_s
     two = Plant(axes={"x": plant.axis("x"),
                       "y": plant.axis("y").with_robot(period_s=0.004)}, meta=plant.meta)
