@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 import json
 
 import pytest
@@ -9,7 +11,8 @@ from typer.testing import CliRunner
 
 from mmtool.cli import app
 from mmtool.contract import save_plant
-from mmtool.models import default_plant
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 runner = CliRunner()
 
@@ -23,7 +26,7 @@ GAINS = {
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("exp")
-    save_plant(d / "plant.json", default_plant())
+    save_plant(d / "plant.json", paper_plant())
     for arch, g in GAINS.items():  # the shape of a `mmtool tune --json` result (axis x)
         (d / f"{arch}.json").write_text(json.dumps({"arch": arch, "axis": "x", "gains": g, "gamma": 0.9}))
     (d / "rb_all.json").write_text(json.dumps({"arch": "rb", "axes": {a: {"gains": GAINS["rb"]} for a in "xyz"}}))

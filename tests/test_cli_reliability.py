@@ -6,6 +6,7 @@ The rules tested here are written down in ``docs/errors.md``.
 
 from __future__ import annotations
 
+import sys
 import json
 import re
 from pathlib import Path
@@ -16,7 +17,8 @@ from typer.testing import CliRunner
 from mmtool.cli import app
 from mmtool.emulator.recordings import RecordingPlan, make_identification_recordings
 from mmtool.contract import save_plant
-from mmtool.models import default_plant
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 runner = CliRunner()
 
@@ -30,8 +32,8 @@ OLD = '{"previous": "result"}\n'
 def setup(tmp_path_factory):
     """A plant JSON, a small emulated manifest (axis x, 2 positions) and a problems file."""
     d = tmp_path_factory.mktemp("rel")
-    save_plant(d / "plant.json", default_plant())
-    make_identification_recordings(default_plant(), d / "rec", seed=3, plan=RecordingPlan(**SMALL))
+    save_plant(d / "plant.json", paper_plant())
+    make_identification_recordings(paper_plant(), d / "rec", seed=3, plan=RecordingPlan(**SMALL))
     tiny = {"problems": {"T1": {"A": [[-1.0]], "B1": [[1.0]], "B": [[1.0]], "C1": [[1.0], [0.0]],
                                 "C": [[1.0]], "D11": [[0.0], [0.0]], "D12": [[0.0], [1.0]], "D21": [[0.0]]}}}
     (d / "problems.json").write_text(json.dumps(tiny))
@@ -385,7 +387,7 @@ def test_sigterm_takes_the_interrupt_path_and_keeps_the_previous_output(tmp_path
     import time
 
     plant = tmp_path / "plant.json"
-    save_plant(plant, default_plant())
+    save_plant(plant, paper_plant())
     out = tmp_path / "tune.json"
     out.write_text('{"previous": true}\n')
     p = subprocess.Popen([sys.executable, "-m", "mmtool.cli", "-q", "tune", str(plant), "--arch", "unified",

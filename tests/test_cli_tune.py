@@ -1,5 +1,7 @@
 """Tests of `mmtool tune` (CliRunner): outputs, JSON contract, and every error path."""
 
+import sys
+from pathlib import Path
 import json
 
 import pytest
@@ -7,7 +9,8 @@ from typer.testing import CliRunner
 
 from mmtool.cli import app
 from mmtool.contract import save_plant
-from mmtool.models import default_plant
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 runner = CliRunner()
 
@@ -15,7 +18,7 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def plant_file(tmp_path_factory):
     p = tmp_path_factory.mktemp("tune") / "plant.json"
-    save_plant(p, default_plant())
+    save_plant(p, paper_plant())
     return p
 
 
@@ -89,7 +92,7 @@ def test_tune_bad_plant_files(tmp_path):
 
 
 def test_tune_robust_needs_variants(tmp_path):
-    d = default_plant().to_dict()
+    d = paper_plant().to_dict()
     d["axes"]["x"].pop("flexure_variants")
     p = tmp_path / "p.json"
     p.write_text(json.dumps(d))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 import math
 from dataclasses import replace
 
@@ -10,9 +12,11 @@ import numpy as np
 import pytest
 
 from mmtool.errors import OptionError
-from mmtool.models import Flexure, default_axis
+from mmtool.models import Flexure
 from mmtool.emulator.controllers import CommandPlayer, make_controller
 from mmtool.emulator.plant import AxisEmulator, EmulatorConfig, State
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_axis  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 DT = 1e-3
 LINEAR = EmulatorConfig(dt=DT, end_stops=False, velocity_limit=False)
@@ -20,7 +24,7 @@ LINEAR = EmulatorConfig(dt=DT, end_stops=False, velocity_limit=False)
 
 @pytest.fixture(scope="module")
 def ax():
-    return default_axis("x")
+    return paper_axis("x")
 
 
 def _sine_fit(t, y, f):

@@ -3,6 +3,8 @@ experiments against closed-form / linear-model answers, segmented runs, the comp
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
 import json
 import math
 
@@ -22,7 +24,8 @@ from mmtool.emulator.metrics import (cutoff_hz, first_time, quintic, relative_im
                                      settling_time, spiral)
 from mmtool.emulator.plant import AxisEmulator, EmulatorConfig
 from mmtool.errors import DataError, OptionError
-from mmtool.models import default_plant
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 #: Hand-picked gains, stable on the default X plant (checked below with the emulator's linear model).
 GAINS = {
@@ -30,8 +33,8 @@ GAINS = {
     "lf": {"c_F": 1045.0, "k_p": 20.0, "k_d": 2.0, "T_filter": 0.01},
     "rb": {"c_F": 2400.0},
 }
-AX = default_plant().axis("x")
-AZ = default_plant().axis("z")
+AX = paper_plant().axis("x")
+AZ = paper_plant().axis("z")
 QUIET = EmulatorConfig(dt=1e-3)  # noise-free
 
 

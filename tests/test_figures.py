@@ -7,23 +7,27 @@ on an empty or missing panel and stays fast.
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import math
 
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from mmtool.models import default_plant
 from mmtool.reports import figures as F
 from mmtool.sysid.simulate import lsim_ct
 from mmtool.tuning.analysis import analyse, tune_curves
 from mmtool.tuning.weights import paper_weights
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 #: Fixed designs of the default X axis (from mmtool tune / the manual recipe; values rounded).
 GAINS = {
-    "unified": {"c_F_M": 1570.0, "c_F_mu": 569.2, "k_x": 1.032, "c_x": -0.9664, "T_filter": 0.00871},
-    "lf": {"c_F": 1045.0, "k_p": 61.05, "k_d": 6.105, "T_filter": 0.01},
-    "rb": {"c_F": 2062.0},
+    "unified": {"c_F_M": 1665.0, "c_F_mu": 579.0, "k_x": 0.3715, "c_x": -0.9664, "T_filter": 0.00862},
+    "lf": {"c_F": 1046.0, "k_p": 61.69, "k_d": 6.169, "T_filter": 0.01},
+    "rb": {"c_F": 2478.0},
 }
 WCO_HZ = {"unified": 100.0, "lf": 1.0, "rb": 13.0}
 
@@ -99,7 +103,7 @@ def _identify_json() -> dict:
 
 
 def _tune_json(arch: str) -> dict:
-    ax = default_plant().axis("x")
+    ax = paper_plant().axis("x")
     ws = paper_weights(scaling="B").with_wco(2 * math.pi * WCO_HZ[arch])
     an = analyse(ax, arch, GAINS[arch], ws)
     return {"arch": arch, "axis": "x", "method": "manual" if arch == "lf" else "hinf", "gains": GAINS[arch],
@@ -121,7 +125,7 @@ def experiments() -> dict:
     from mmtool.emulator.experiments.comparison import comparison_table
     from mmtool.emulator.experiments.trajectory import trajectory_experiment
 
-    ax = default_plant().axis("x")
+    ax = paper_plant().axis("x")
     res: dict = {}
     for arch, g in GAINS.items():
         res.setdefault("bandwidth", {})[arch] = bandwidth_experiment(ax, arch, g, duration=8.0, f1_hz=30.0,

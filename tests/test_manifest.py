@@ -299,7 +299,10 @@ def test_emulated_recordings_pass_their_checks(tmp_path):
     from mmtool.emulator.recordings import RecordingPlan, make_identification_recordings
     from mmtool.models import default_plant
 
-    plant = default_plant()
+    # an ideal robot interface: through the default plant's own (8 ms, 1 ms) the delay-free
+    # macro fit is biased by design (docs/models.md section 7.1); with the delay identification,
+    # default_plant() as it is and interface_keys=True
+    plant = default_plant().with_robot(period_s=None, delay_s=0.0)
     rec = make_identification_recordings(plant, tmp_path, seed=1,
                                          plan=RecordingPlan(axes=["x"], positions=3))
     res = identify_manifest(rec.manifest)

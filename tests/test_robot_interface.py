@@ -4,6 +4,9 @@ section 9, docs/models.md section 9)."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import json
 import math
 
@@ -16,19 +19,21 @@ from mmtool.architectures.registry import get
 from mmtool.cli import app
 from mmtool.emulator.plant import AxisEmulator, EmulatorConfig
 from mmtool.errors import InfeasibleError, OptionError, PlantError
-from mmtool.models import AxisPlant, Plant, RobotInterface, default_plant
+from mmtool.models import AxisPlant, Plant, RobotInterface
 from mmtool.tuning.interface import (CommandLag, SampledInterface, pade_order, pade_phase_error_deg,
                                      pade_ss)
 from mmtool.tuning.margins import loop_margins, sampled_loop
 from mmtool.tuning.plant import PLANT_INPUTS, PLANT_OUTPUTS, physical_plant
 from mmtool.tuning.tune import tune
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
 RUNNER = CliRunner()
 
 
 @pytest.fixture(scope="module")
 def ax():
-    return default_plant().axis("x")
+    return paper_plant().axis("x")
 
 
 # ----------------------------------------------------------------------------- the plant's interface
@@ -53,7 +58,7 @@ def test_plant_json_round_trip_and_default(ax):
     ("8 ms", r"robot: expected an object"),
 ], ids=["negative-period", "nan-delay", "negative-delay", "missing-delay", "unknown-key", "not-an-object"])
 def test_bad_interface_in_plant_json(ax, robot, match):
-    d = default_plant().to_dict()
+    d = paper_plant().to_dict()
     d["axes"]["x"]["robot"] = robot
     with pytest.raises(PlantError, match=match):
         Plant.from_dict(d, "p.json")
@@ -234,7 +239,7 @@ def test_emulator_takes_the_plant_interface(ax):
 @pytest.fixture(scope="module")
 def plant_file(tmp_path_factory):
     p = tmp_path_factory.mktemp("iface") / "plant.json"
-    p.write_text(json.dumps(default_plant().to_dict()))
+    p.write_text(json.dumps(paper_plant().to_dict()))
     return p
 
 

@@ -1,12 +1,13 @@
 """Tests of the closed-loop analysis, the weight loop, the manual lf recipe, tune() and the export."""
 
+import sys
+from pathlib import Path
 import math
 
 import numpy as np
 import pytest
 
 from mmtool.errors import InfeasibleError, OptionError
-from mmtool.models import default_plant
 from mmtool.architectures.discrete import discretize
 from mmtool.architectures.registry import get
 from mmtool.tuning.loops import closed_loop_matrices
@@ -17,8 +18,10 @@ from mmtool.tuning.manual import MANUAL_RECIPE
 from mmtool.tuning.tune import tune
 from mmtool.tuning.weightloop import design_wco, weight_loop
 from mmtool.tuning.weights import paper_weights
+sys.path.insert(0, str(Path(__file__).parent))
+from paper_plant import paper_plant  # noqa: E402 -- the plant before its interface (docs/models.md 7.1)
 
-PLANT = default_plant()
+PLANT = paper_plant()
 AX = PLANT.axis("x")
 UNIFIED = {"c_F_M": 1652.0, "c_F_mu": 560.3, "k_x": 1.0, "c_x": -0.985, "T_filter": 0.00908}
 
