@@ -299,11 +299,8 @@ def test_emulated_recordings_pass_their_checks(tmp_path):
     from mmtool.emulator.recordings import RecordingPlan, make_identification_recordings
     from mmtool.models import default_plant
 
-    # an ideal robot interface: through the default plant's own (8 ms, 1 ms) the delay-free
-    # macro fit is biased by design (docs/models.md section 7.1); with the delay identification,
-    # default_plant() as it is and interface_keys=True
-    plant = default_plant().with_robot(period_s=None, delay_s=0.0)
-    rec = make_identification_recordings(plant, tmp_path, seed=1,
+    plant = default_plant()  # through its robot interface: the manifest identifies the delay
+    rec = make_identification_recordings(plant, tmp_path, seed=1, interface_keys=True,
                                          plan=RecordingPlan(axes=["x"], positions=3))
     res = identify_manifest(rec.manifest)
     assert res.checks and not res.failed_checks, [c.describe() for c in res.failed_checks]
@@ -311,6 +308,7 @@ def test_emulated_recordings_pass_their_checks(tmp_path):
     worst = res.max_truth_error
     assert abs(worst["rel_error"]) < 0.01, worst
     assert len(res.plant.axis("x").to_dict()["macro_variants"]) == 3
+    assert res.plant.axis("x").robot == plant.axis("x").robot  # 8 ms, 1 ms, identified
 
 
 def test_env_from_given_k_env_without_stiffness_datasets(setup_dir):

@@ -167,7 +167,7 @@ def test_cli_emulate_identification(tmp_path):
 
 def test_recordings_go_through_the_axis_robot_interface(tmp_path):
     """The robot takes every command through the axis's interface; truth.json records it; the
-    manifest asks for it only when told (its keys wait for the manifest parser)."""
+    manifest asks identification for it when told to (MANIFEST_INTERFACE_KEYS)."""
     from dataclasses import replace
 
     from mmtool.emulator.recordings import lab_config, macro_sweep
@@ -175,7 +175,8 @@ def test_recordings_go_through_the_axis_robot_interface(tmp_path):
 
     plan = RecordingPlan(**{**SMALL, "positions": 1}, sensors=EmulatorConfig())
     plant = default_plant()
-    make_identification_recordings(plant, tmp_path / "a", seed=0, plan=plan, csv_digits=17)
+    make_identification_recordings(plant, tmp_path / "a", seed=0, plan=plan, csv_digits=17,
+                                   interface_keys=False)
     truth = json.loads((tmp_path / "a" / "truth.json").read_text())
     assert truth["axes"]["x"]["robot"] == DEFAULT_ROBOT.to_dict() == {"period_s": 0.008, "delay_s": 0.001}
     assert truth["meta"]["robot"]["x"] == DEFAULT_ROBOT.to_dict()
@@ -197,7 +198,7 @@ def test_recordings_go_through_the_axis_robot_interface(tmp_path):
     assert (cfg.robot_period, cfg.robot_delay, cfg.dt) == (0.008, 0.001, 1e-3)
     ideal = macro_sweep(ax.with_robot(period_s=None, delay_s=0.0), plan, seed=0)
     assert not np.allclose(ideal.measured["vM"], rec.measured["vM"], atol=1e-4)
-    # with the interface keys on: [setup] robot_period_s / robot_delay_s, delay = "auto", expects
+    # with the interface keys: [setup] robot_period_s / robot_delay_s, delay = "auto", expects
     make_identification_recordings(plant, tmp_path / "b", seed=0, plan=plan, interface_keys=True)
     man = tomllib.loads((tmp_path / "b" / "manifest.toml").read_text())
     assert man["setup"]["robot_period_s"] == 0.008 and man["setup"]["robot_delay_s"] == "auto"
