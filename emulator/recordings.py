@@ -71,10 +71,9 @@ WORKSPACE_SIZE = (0.20, 0.60, 0.30)
 #: Whether the generated manifest asks identification for the robot interface: ``[setup]
 #: robot_period_s`` (the axes' common command period) and ``robot_delay_s = "auto"``, ``delay =
 #: "auto"`` on every macro dataset, and ``[[expect]]`` entries for the macro input delay
-#: (``docs/models.md`` section 9).  Off for now: with them, ``mmtool run`` on ``data/default``
-#: tunes at the identified 8 ms / 1 ms interface, where the manual lf recipe misses the required
-#: delay margin (exit 3).
-MANIFEST_INTERFACE_KEYS = False
+#: (``docs/models.md`` section 9).  ``make_identification_recordings(interface_keys=False)``
+#: leaves them out.
+MANIFEST_INTERFACE_KEYS = True
 
 
 def workspace_positions(n: int) -> list[tuple[float, float, float]]:

@@ -68,7 +68,10 @@ def test_manifest_format_and_truth(small):
     # the macro scatter and the env map are in the truth, env exact at the working location
     assert truth["axes"]["x"]["env_map"][0]["k_env"] == 40e3
     for e in man["expect"]:
-        assert e["rel_tol"] in (0.01, 0.02, 0.03, 0.05)
+        if e["param"] == "delay_s":  # the macro input delay: within a quarter sample
+            assert e["abs_tol"] == pytest.approx(2.5e-4) and "rel_tol" not in e
+        else:
+            assert e["rel_tol"] in (0.01, 0.02, 0.03, 0.05)
     assert res.n_datasets == len(man["dataset"]) and res.bytes > 0
 
 
