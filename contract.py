@@ -458,9 +458,11 @@ def read_tune(path: str | os.PathLike) -> TuneFile:
         if "weights" not in r:
             raise DataError(f"{src}: a tune result needs 'gains' and 'weights' ({where} has: "
                             f"{', '.join(map(str, r))}); {fix}")
+        pre = f"{src}: {'axes.' + ax + '.' if axes_form else ''}"
         if r.get("curves") is not None:
-            _check_curves(r["curves"], f"{src}: {'axes.' + ax + '.' if axes_form else ''}curves",
+            _check_curves(r["curves"], f"{pre}curves",
                           "rerun mmtool tune to rewrite the file (or delete the key 'curves')")
+        _check_interface_keys(r, pre, "rerun mmtool tune to rewrite the file")
         results[ax] = dict(r, axis=r.get("axis", ax)) if axes_form else r
     first = next(iter(results.values()))
     method = str(d.get("method", first.get("method", "hinf")))
@@ -469,6 +471,15 @@ def read_tune(path: str | os.PathLike) -> TuneFile:
 
 #: Channels a tune JSON's ``curves`` may have (``e_F`` always; ``x_err``, ``u_a`` with a micro).
 CURVE_CHANNELS = ("e_F", "x_err", "u_a")
+
+#: Loops of a tune JSON's ``margins`` and ``curves.loops``: broken at the macro command ``u_M``
+#: (``macro``) and at the micro command ``u_a`` (``micro``, not for an architecture that holds the micro).
+MARGIN_LOOPS = ("macro", "micro")
+
+#: Keys of each loop's entry in a tune JSON's ``margins`` (numbers; ``null``: none / infinite,
+#: docs/contract.md section 4).
+MARGIN_KEYS = ("gain_db", "phase_deg", "delay_s", "disk_alpha", "disk_gain_db", "disk_phase_deg",
+               "crossover_hz", "phase_crossover_hz")
 
 
 def _numbers(v: Any, where: str, n: int | None, fix: str) -> int:
@@ -486,7 +497,7 @@ def _check_curves(c: Any, where: str, fix: str) -> None:
     lengths.  A file without ``curves`` (an older mmtool's) is accepted; the report says so."""
     def obj(v: Any, w: str, keys: Sequence[str]) -> Mapping[str, Any]:
         if not isinstance(v, Mapping):
-            raise DataError(f"{w}: must be an object with {', '.join(keys)}; {fix}")
+            raise DataError(f"{w}: must be an object{' with ' + ', '.join(keys) if keys else ''}; {fix}")
         miss = [k for k in keys if k not in v]
         if miss:
             raise DataError(f"{w}: missing key(s) {', '.join(miss)}; {fix}")
@@ -513,6 +524,73 @@ def _check_curves(c: Any, where: str, fix: str) -> None:
     nt = _numbers(st["t_s"], f"{where}.step.t_s", None, fix)
     for k in ("F", "xp"):
         _numbers(st[k], f"{where}.step.{k}", nt, fix)
+    if c.get("loops") is not None:  # the sampled loops' frequency responses (absent in older files)
+        loops = obj(c["loops"], f"{where}.loops", ())
+        for k, v in loops.items():
+            if k not in MARGIN_LOOPS:
+                raise DataError(f"{where}.loops: unknown loop {k!r}; use {', '.join(MARGIN_LOOPS)}; {fix}")
+            v = obj(v, f"{where}.loops.{k}", ("f_hz", "re", "im"))
+            nl = _numbers(v["f_hz"], f"{where}.loops.{k}.f_hz", None, fix)
+            if nl < 2:
+                raise DataError(f"{where}.loops.{k}.f_hz: needs at least 2 frequencies, got {nl}; {fix}")
+            for part in ("re", "im"):
+                _numbers(v[part], f"{where}.loops.{k}.{part}", nl, fix)
+
+
+def _check_interface_keys(r: Mapping[str, Any], pre: str, fix: str) -> None:
+    """Validate the robot interface and margin keys of a tune result when present (``robot``,
+    ``interface_model``, ``margins``, ``margins_stable``, ``margins_spectral_radius``,
+    ``min_delay_margin_s``, ``margins_worst_variant``; written by ``TuneResult.to_dict``).  A file
+    without them (an older mmtool's) is accepted; the report says so.  ``pre`` is
+    ``"FILE: "`` or ``"FILE: axes.AXIS."``."""
+    def number(v: Any, key: str, *, null: bool = True) -> None:
+        ok = (v is None and null) or (isinstance(v, (int, float)) and not isinstance(v, bool)
+                                      and (v is None or math.isfinite(v)))
+        if not ok:
+            raise DataError(f"{pre}{key}: must be a number{' or null' if null else ''}, got {v!r}; {fix}")
+
+    def boolean(v: Any, key: str) -> None:
+        if not isinstance(v, bool):
+            raise DataError(f"{pre}{key}: must be true or false, got {v!r}; {fix}")
+
+    def obj(v: Any, key: str, keys: Sequence[str] = ()) -> Mapping[str, Any]:
+        if not isinstance(v, Mapping):
+            raise DataError(f"{pre}{key}: must be an object{' with ' + ', '.join(keys) if keys else ''}; {fix}")
+        miss = [k for k in keys if k not in v]
+        if miss:
+            raise DataError(f"{pre}{key}: missing key(s) {', '.join(miss)}; {fix}")
+        return v
+
+    if r.get("robot") is not None:
+        rob = obj(r["robot"], "robot", ("period_s", "delay_s"))
+        for k in ("period_s", "delay_s", "controller_rate_hz"):
+            if k in rob:
+                number(rob[k], f"robot.{k}", null=False)
+        if "declared" in rob:
+            boolean(rob["declared"], "robot.declared")
+    if r.get("interface_model") is not None:
+        im = obj(r["interface_model"], "interface_model", ("sampled",))
+        boolean(im["sampled"], "interface_model.sampled")
+        for k in ("macro_delay_s", "micro_delay_s", "pade_tol_deg"):
+            if k in im:
+                number(im[k], f"interface_model.{k}")
+        for k in ("pade_order", "pade_error_deg"):
+            if im.get(k) is not None:
+                for loop, v in obj(im[k], f"interface_model.{k}").items():
+                    number(v, f"interface_model.{k}.{loop}")
+    if r.get("margins") is not None:
+        for loop, m in obj(r["margins"], "margins").items():
+            if loop not in MARGIN_LOOPS:
+                raise DataError(f"{pre}margins: unknown loop {loop!r}; use {', '.join(MARGIN_LOOPS)}; {fix}")
+            for k, v in obj(m, f"margins.{loop}").items():
+                number(v, f"margins.{loop}.{k}")
+    if "margins_stable" in r:
+        boolean(r["margins_stable"], "margins_stable")
+    for k in ("margins_spectral_radius", "min_delay_margin_s"):
+        if k in r:
+            number(r[k], k)
+    if r.get("margins_worst_variant") is not None and not isinstance(r["margins_worst_variant"], str):
+        raise DataError(f"{pre}margins_worst_variant: must be a string (the plant variant); {fix}")
 
 
 # --------------------------------------------------------------------------- gains

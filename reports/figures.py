@@ -34,7 +34,8 @@ __all__ = [
     "identification_time_series", "identification_bode", "cutoff_boxplots", "stiffness_map",
     "parameter_table", "tuning_weights", "tuning_table", "force_bode", "step_responses",
     "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure",
-    "comparison_table_figure", "text_page", "table_figure",
+    "comparison_table_figure", "text_page", "table_figure", "NO_MARGINS", "interface_table",
+    "margins_nyquist", "disk_margin_circle",
 ]
 
 #: Page size of every figure [in]: A4 landscape.
@@ -177,12 +178,15 @@ def _notes(ax, notes: Sequence[str], *, width: int = 190, y: float = 0.0) -> Non
     ax.text(0.0, y, "\n".join(lines), transform=ax.transAxes, va="top", ha="left", fontsize=8)
 
 
-def _draw_table(ax, header, rows, col_widths, fontsize=8.5, loc="upper center"):
-    tab = ax.table(cellText=[list(r) for r in rows], colLabels=list(header), loc=loc, cellLoc="center",
-                   colLoc="center", colWidths=col_widths)
+def _draw_table(ax, header, rows, col_widths, fontsize=8.5, loc="upper center", bbox=None):
+    """A table in ``ax``: at ``loc`` with rows 1.35 times the font's height, or filling
+    ``bbox`` (``[x0, y0, width, height]`` in axes fraction: the rows share its height)."""
+    tab = ax.table(cellText=[list(r) for r in rows], colLabels=list(header), loc=None if bbox else loc,
+                   cellLoc="center", colLoc="center", colWidths=col_widths, bbox=bbox)
     tab.auto_set_font_size(False)
     tab.set_fontsize(fontsize)
-    tab.scale(1.0, 1.35)
+    if bbox is None:
+        tab.scale(1.0, 1.35)
     for (r, c), cell in tab.get_celld().items():
         cell.set_linewidth(0.4)
         if r == 0:
@@ -913,3 +917,289 @@ def comparison_table_figure(table: Any, *, title: str | None = None) -> Figure:
                          "paper: unified / lf / rb", "paper: vs lf / rb"],
                         rows, notes=[n for n in notes if n],
                         col_widths=[0.12, 0.19, 0.1, 0.1, 0.1, 0.07, 0.07, 0.15, 0.11], fontsize=8.0)
+
+
+# --------------------------------------------------------------------------- robot interface and margins
+#
+# Drawn from what a tune result stores: ``robot``, ``interface_model``, ``margins`` (python-control's
+# margins of the sampled loop, :mod:`mmtool.tuning.margins`) and ``curves.loops`` (each loop's
+# frequency response L(e^{jwT})); nothing is recomputed.
+
+#: The note of a tune result without the interface and margin keys (a file of an older mmtool).
+NO_MARGINS = "tune file has no robot interface or margins (an older mmtool's): rerun mmtool tune"
+
+#: What each stored loop is broken at (``docs/tuning.md`` section 9).
+LOOP_LABELS = {"macro": "macro loop, broken at the robot command u_M",
+               "micro": "micro loop, broken at the micro command u_a"}
+
+
+def _margin_loops(t: Mapping[str, Any]) -> list[str]:
+    """The loops of ``t`` that have margins or a stored response, in :data:`LOOP_LABELS` order."""
+    m = t.get("margins") if isinstance(t.get("margins"), Mapping) else {}
+    c = t.get("curves") if isinstance(t.get("curves"), Mapping) else {}
+    lc = c.get("loops") if isinstance(c.get("loops"), Mapping) else {}
+    return [k for k in LOOP_LABELS if k in m or k in lc]
+
+
+def _ms(v: Any, digits: int = 3) -> str:
+    """A time [s] as ms (``null``: ``∞``, the margins' none/infinite)."""
+    if v is None:
+        return "∞"
+    ms = _num(v) * 1e3
+    return f"{ms:.0f}" if abs(ms) >= 10 ** digits else f"{ms:.{digits}g}"
+
+
+def _g(v: Any, digits: int = 3, none: str = "∞") -> str:
+    return none if v is None else f"{_num(v):.{digits}g}"
+
+
+def disk_margin_circle(alpha: float) -> tuple[float, float] | None:
+    """The region of the Nyquist plane a balanced (skew 0) disk margin ``alpha`` keeps ``L`` out of.
+
+    With skew 0 the loop stays stable for every multiplicative perturbation ``L f`` with
+    ``f = (1 + delta/2) / (1 - delta/2)``, ``|delta| < alpha``; it is the disk margin when
+    ``alpha = 1 / max_w |S - 1/2|`` (``S = 1/(1 + L)``, python-control's :func:`control.disk_margins`).
+    Equivalently ``|1 + L| / |1 - L| >= alpha/2`` at every frequency: ``L`` stays out of the
+    Apollonius disk around ``-1`` of the points where that ratio is below ``a = alpha/2``, which
+    crosses the real axis at ``-(1 - a)/(1 + a)`` and ``-(1 + a)/(1 - a)`` (the guaranteed gain
+    variation ``(1 + a)/(1 - a)``, python-control's disk gain margin).
+
+    Parameters
+    ----------
+    alpha : float
+        Balanced disk margin [-].
+
+    Returns
+    -------
+    (center, radius) : tuple of float, or None
+        Center on the real axis and radius of that disk [-]; ``None`` unless ``0 < alpha < 2``
+        (at ``alpha >= 2`` the region is a half plane or the outside of a disk).
+    """
+    if not (math.isfinite(alpha) and 0.0 < alpha < 2.0):
+        return None
+    a = alpha / 2.0
+    return -(1.0 + a * a) / (1.0 - a * a), 2.0 * a / (1.0 - a * a)
+
+
+def _interface_line(t: Mapping[str, Any]) -> str:
+    """One line: the robot interface and the model the design was tuned on."""
+    rob = t.get("robot")
+    if not isinstance(rob, Mapping):
+        return NO_MARGINS
+    im = t.get("interface_model") if isinstance(t.get("interface_model"), Mapping) else {}
+    rate = _num(rob.get("controller_rate_hz"))
+    if rob.get("declared", True):
+        s = (f"robot interface {_ms(rob.get('period_s'))} ms period, {_ms(rob.get('delay_s'))} ms latency"
+             f" (from {rob.get('source', '?')})")
+    else:
+        s = "no robot interface declared: a command every controller sample, no latency"
+    s += f"; controller {rate:g} Hz" if math.isfinite(rate) else ""
+    s += "; " + _tuning_model(im, _margin_loops(t) or ("macro", "micro"))
+    return s
+
+
+def _tuning_model(im: Mapping[str, Any], loops: Sequence[str] = ("macro", "micro"), *, short: bool = False) -> str:
+    """How the design was tuned: with the interface (the command delays of ``loops`` and their
+    Padé orders) or on the continuous model."""
+    if not im:
+        return "not stored" if short else "tuning model not stored"
+    if not im.get("sampled"):
+        return "no (continuous model)" if short else "tuned on the continuous model without the interface"
+    po = im.get("pade_order") or {}
+    parts = [f"{k} {_ms(im.get(k + '_delay_s'))} ms (Padé {int(_num(po.get(k), 0))})"
+             for k in loops if im.get(k + "_delay_s") is not None]
+    head = "yes: " if short else "tuned with the interface: command delays "
+    return head + ", ".join(parts) if parts else ("yes" if short else "tuned with the interface")
+
+
+def _stable_text(t: Mapping[str, Any]) -> str:
+    if "margins_stable" not in t:
+        return "-"
+    rho = t.get("margins_spectral_radius")
+    return ("stable" if t["margins_stable"] else "UNSTABLE") + (f" (ρ = {_num(rho):.4g})" if rho is not None else "")
+
+
+def _required_text(t: Mapping[str, Any], delay: Any) -> str:
+    req = t.get("min_delay_margin_s")
+    if req is None:
+        return "not required"
+    met = delay is None or _num(delay) >= _num(req)
+    return f"{_ms(req)} ({'met' if met else 'MISSED'})"
+
+
+def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
+    """The robot interface each design was tuned and checked at, and its stability margins
+    per loop on the sampled loop, as the tune results store them (``robot``,
+    ``interface_model``, ``margins``; docs/contract.md section 4)."""
+    ts = _tunes(tunes)
+    with rc_context(STYLE):
+        fig = _figure(title or "Tuning: robot interface and stability margins (sampled loop with the interface)")
+        if not ts:
+            _empty_note(fig.add_subplot(), "no tune results given")
+            return fig
+        irows, mrows, old = [], [], []
+        for t in ts:
+            lab, axis = _tune_label(t), str(t.get("axis", ""))
+            rob = t.get("robot")
+            if not isinstance(rob, Mapping):
+                old.append(f"{lab}/{axis}")
+                irows.append([lab, axis, "-", "-", "-", "-", "not stored", "-"])
+                continue
+            rate = _num(rob.get("controller_rate_hz"))
+            decl = (f"yes ({rob.get('source', '?')})" if rob.get("declared", True)
+                    else "no: every controller sample")
+            im = t.get("interface_model") if isinstance(t.get("interface_model"), Mapping) else {}
+            irows.append([lab, axis, _ms(rob.get("period_s")), _ms(rob.get("delay_s")), decl,
+                          f"{rate:g}" if math.isfinite(rate) else "-",
+                          _tuning_model(im, _margin_loops(t) or ("macro", "micro"), short=True), _stable_text(t)])
+            margins = t.get("margins") if isinstance(t.get("margins"), Mapping) else {}
+            for loop in [k for k in LOOP_LABELS if k in margins]:
+                m = margins[loop]
+                mrows.append([lab, axis, loop, _g(m.get("gain_db")), _g(m.get("phase_deg")),
+                              _ms(m.get("delay_s")), _required_text(t, m.get("delay_s")),
+                              _g(m.get("disk_alpha"), none="-"), _g(m.get("disk_gain_db"), none="-"),
+                              _g(m.get("disk_phase_deg"), none="-"),
+                              _g(m.get("crossover_hz"), 4, "none"), _g(m.get("phase_crossover_hz"), 4, "none")])
+        # the rows of both tables share the page's height (at most 24 rows' worth each)
+        n1, n2 = len(irows) + 1, max(len(mrows), 1) + 1
+        a1, a2, a3, _ = fig.subplots(4, 1, height_ratios=[n1, n2, 4.0, max(24.0 - n1 - n2 - 4.0, 0.01)])
+        for a in fig.axes:
+            a.axis("off")
+        a1.set_title("Robot interface and tuning model", loc="left", fontsize=9.5)
+        _draw_table(a1, ["architecture", "axis", "period [ms]", "latency [ms]", "declared (source)",
+                         "controller [Hz]", "tuned with the interface", "sampled closed loop"], irows,
+                    [0.095, 0.04, 0.08, 0.085, 0.2, 0.095, 0.27, 0.135], fontsize=8.0, bbox=[0, 0, 1, 1])
+        a2.set_title("Stability margins per loop (sampled loop with the interface)", loc="left", fontsize=9.5)
+        if mrows:
+            _draw_table(a2, ["architecture", "axis", "loop", "gain margin [dB]", "phase margin [deg]",
+                             "delay margin [ms]", "required [ms]", "disk α", "disk ± [dB]", "disk ± [deg]",
+                             "crossover [Hz]", "phase crossover [Hz]"], mrows,
+                        [0.09, 0.035, 0.05, 0.1, 0.11, 0.105, 0.09, 0.05, 0.07, 0.075, 0.09, 0.115],
+                        fontsize=8.0, bbox=[0, 0, 1, 1])
+        else:
+            _empty_note(a2, "no margins stored: " + NO_MARGINS)
+        notes = ["Margins of the loop the real-time target closes at the controller rate (the plant under a "
+                 "zero-order hold, the controller by Tustin, the robot's hold and latency on the macro command), "
+                 "broken at one command with the other loops closed, negative-feedback convention (critical "
+                 "point -1); computed by python-control when tuning (docs/tuning.md section 9).",
+                 "Delay margin: the extra latency at that command the loop tolerates (smallest over the gain "
+                 "crossovers); required: --min-delay-margin (default one robot period). Disk α: balanced disk "
+                 "margin (skew 0), with the gain and phase variations it guarantees together. ∞ / none: no "
+                 "gain or phase crossover below the Nyquist frequency. ρ: largest pole modulus of the sampled "
+                 "closed loop."]
+        notes += [f"{_tune_label(t)}/{t.get('axis')}: margins of the worst plant variant "
+                  f"({t['margins_worst_variant']})" for t in ts if t.get("margins_worst_variant")]
+        if old:
+            notes.append(f"{', '.join(old)}: {NO_MARGINS}")
+        _notes(a3, notes, y=1.0)
+    return fig
+
+
+def margins_nyquist(tune: Any, *, span: float = 2.0, title: str | None = None) -> Figure:
+    """Nyquist plot of each stored loop of one design near the critical point, with its margins.
+
+    One panel per loop (``macro``; ``micro`` with a micro): the stored ``L(e^{jwT})`` from 0.1 Hz
+    to the Nyquist frequency (solid; its mirror image for negative frequencies dashed), the unit
+    circle, the critical point -1, the gain and phase crossovers the margins were taken at, and
+    the disk around -1 that the balanced disk margin keeps ``L`` out of
+    (:func:`disk_margin_circle`); the margins are written below.  The axes span ``span`` either
+    side of -1.
+    """
+    t = as_dict(tune)
+    label, axis = _tune_label(t), t.get("axis", "x")
+    loops = _margin_loops(t)
+    margins = t.get("margins") if isinstance(t.get("margins"), Mapping) else {}
+    curves = t.get("curves") if isinstance(t.get("curves"), Mapping) else {}
+    lcurves = curves.get("loops") if isinstance(curves.get("loops"), Mapping) else {}
+    col = _arch_color(t.get("arch", ""))
+    with rc_context(STYLE):
+        fig = _figure(title or f"Tuning, axis {axis}: {label}, Nyquist plot of the sampled loops near -1")
+        if not loops:
+            _empty_note(fig.add_subplot(), f"{label}, axis {axis}: {NO_MARGINS}")
+            return fig
+        sub = [_interface_line(t), "sampled closed loop: " + _stable_text(t)]
+        if t.get("margins_worst_variant"):
+            sub.append(f"margins of the worst plant variant ({t['margins_worst_variant']})")
+        import textwrap
+
+        lines = [w for line in sub for w in textwrap.wrap(line, width=170)]
+        fig.text(0.5, 0.95, "\n".join(lines), ha="center", va="top", fontsize=9)
+        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.93 - 0.022 * len(lines)))
+        axs = fig.subplots(2, len(loops), squeeze=False, height_ratios=[5.0, 1.0])
+        for j, loop in enumerate(loops):
+            ax, tx = axs[0, j], axs[1, j]
+            tx.axis("off")
+            m = margins.get(loop) or {}
+            th = np.linspace(0.0, _TWO_PI, 361)
+            ax.plot(np.cos(th), np.sin(th), color="0.55", lw=0.8, ls=":", label="unit circle |L| = 1")
+            disk = disk_margin_circle(_num(m.get("disk_alpha")))
+            if disk is not None:
+                from matplotlib.patches import Circle
+
+                c0, r0 = disk
+                ax.add_patch(Circle((c0, 0.0), r0, facecolor="#d62728", alpha=0.12, edgecolor="#d62728",
+                                    lw=0.9, ls="--", label=f"kept out by the disk margin α = {_num(m['disk_alpha']):.3g}"))
+            lc = lcurves.get(loop)
+            if isinstance(lc, Mapping):
+                f, re, im = _arr(lc["f_hz"]), _arr(lc["re"]), _arr(lc["im"])
+                ax.plot(re, -im, color=col, lw=0.8, ls="--", alpha=0.6, label="negative frequencies (mirror)")
+                ax.plot(re, im, color=col, lw=1.4,
+                        label=f"L(e^jωT), {f[0]:.3g} Hz to {f[-1]:.4g} Hz")
+                _direction_arrows(ax, re, im, col, span)
+                for key, mk, what in (("crossover_hz", "o", "gain crossover"),
+                                      ("phase_crossover_hz", "s", "phase crossover")):
+                    fc = m.get(key)
+                    if fc is not None and f[0] <= _num(fc) <= f[-1]:
+                        lf = np.log(f)
+                        p = (np.interp(math.log(_num(fc)), lf, re), np.interp(math.log(_num(fc)), lf, im))
+                        ax.plot(*p, mk, color=col, ms=6, mfc="white", mew=1.3, label=f"{what} {_num(fc):.3g} Hz")
+            else:
+                ax.text(0.5, 0.92, "no stored loop response (curves.loops): rerun mmtool tune",
+                        transform=ax.transAxes, ha="center", fontsize=8.5, color="#d62728")
+            ax.plot([-1.0], [0.0], "+", color="#d62728", ms=12, mew=2.0, label="critical point -1")
+            ax.axhline(0.0, color="0.3", lw=0.5)
+            ax.axvline(0.0, color="0.3", lw=0.5)
+            ax.set_xlim(-1.0 - span, -1.0 + span)
+            ax.set_ylim(-span, span)
+            ax.set_aspect("equal", adjustable="box")
+            ax.set_xlabel("Re L [-]")
+            ax.set_ylabel("Im L [-]")
+            ax.set_title(LOOP_LABELS[loop], loc="left")
+            ax.legend(loc="upper left", fontsize=7.5, framealpha=0.9)
+            tx.text(0.5, 1.0, _margins_text(t, m), transform=tx.transAxes, va="top", ha="center",
+                    multialignment="left", fontsize=9)
+    return fig
+
+
+def _margins_text(t: Mapping[str, Any], m: Mapping[str, Any]) -> str:
+    if not m:
+        return "no margins stored for this loop"
+    pc, gc = m.get("phase_crossover_hz"), m.get("crossover_hz")
+    lines = [f"gain margin {_g(m.get('gain_db'))} dB" + (f" (phase crossover {_g(pc)} Hz)" if pc is not None
+                                                          else " (no phase crossover)"),
+             f"phase margin {_g(m.get('phase_deg'))}°" + (f", delay margin {_ms(m.get('delay_s'))} ms at "
+                                                          f"{_g(gc)} Hz" if gc is not None else
+                                                          f", delay margin {_ms(m.get('delay_s'))} ms"),
+             f"required delay margin: {_required_text(t, m.get('delay_s'))}".replace("(met)", "ms: met")
+             .replace("(MISSED)", "ms: MISSED"),
+             f"disk margin α = {_g(m.get('disk_alpha'), none='-')}: gain ± {_g(m.get('disk_gain_db'), none='-')} dB "
+             f"and phase ± {_g(m.get('disk_phase_deg'), none='-')}° together"]
+    return "\n".join(lines)
+
+
+def _direction_arrows(ax, re: np.ndarray, im: np.ndarray, color: str, span: float, n: int = 3) -> None:
+    """``n`` arrowheads along the curve (increasing frequency), evenly spaced by arc length over
+    the part in view."""
+    ok = np.isfinite(re) & np.isfinite(im) & (np.abs(re + 1.0) < span * 0.95) & (np.abs(im) < span * 0.95)
+    seg = ok[:-1] & ok[1:]
+    ds = np.where(seg, np.hypot(np.diff(re), np.diff(im)), 0.0)
+    total = float(ds.sum())
+    if total <= 0.0:
+        return
+    cum = np.cumsum(ds)
+    for frac in (np.arange(n) + 0.5) / n:
+        i = int(np.searchsorted(cum, frac * total))
+        i = min(max(i, 0), re.size - 2)
+        if seg[i]:
+            ax.annotate("", xy=(re[i + 1], im[i + 1]), xytext=(re[i], im[i]),
+                        arrowprops=dict(arrowstyle="-|>", color=color, lw=1.2, mutation_scale=12))

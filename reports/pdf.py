@@ -52,8 +52,8 @@ from ..architectures.registry import names as arch_names
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
                       experiment_traces_figure, force_bode, identification_bode, identification_residuals,
-                      identification_time_series, parameter_table, step_responses, stiffness_map,
-                      text_page, tuning_table, tuning_weights)
+                      identification_time_series, interface_table, margins_nyquist, parameter_table,
+                      step_responses, stiffness_map, text_page, tuning_table, tuning_weights)
 
 __all__ = ["ReportResult", "build_report", "render_report", "identification_traces", "experiment_traces",
            "load_report_inputs", "SECTIONS", "NO_TRACES"]
@@ -188,6 +188,24 @@ def load_report_inputs(*, plant: str | os.PathLike | None = None, identify: str 
 
 # --------------------------------------------------------------------------- report
 
+def _margins_summary(t: Mapping[str, Any]) -> str:
+    """``"; robot 8 ms / 2 ms, delay margin 25.7 ms (required 8 ms)"`` of a tune result ("" without margins)."""
+    rob, m = t.get("robot"), t.get("margins")
+    if not isinstance(rob, Mapping) or not isinstance(m, Mapping) or not m:
+        return ""
+    s = (f"; robot {rob['period_s'] * 1e3:g} ms / {rob['delay_s'] * 1e3:g} ms" if rob.get("declared", True)
+         else "; no robot interface declared")
+    dms = [v.get("delay_s") for v in m.values() if isinstance(v, Mapping)]
+    finite = [float(v) for v in dms if v is not None]  # null: no gain crossover, an infinite margin
+    dm = min(finite) if finite else None
+    s += f", smallest delay margin {'∞' if dm is None else f'{dm * 1e3:.3g} ms'}"
+    if t.get("min_delay_margin_s") is not None:
+        s += f" (required {t['min_delay_margin_s'] * 1e3:.3g} ms)"
+    if "margins_stable" in t and not t["margins_stable"]:
+        s += ", sampled loop UNSTABLE"
+    return s
+
+
 def _title_lines(plant, identify, tunes, experiments, sources, missing) -> list[str]:
     lines = ["## Setup"]
     ident = as_dict(identify) or {}
@@ -219,13 +237,14 @@ def _title_lines(plant, identify, tunes, experiments, sources, missing) -> list[
             t = as_dict(t)
             lines.append(f"{t.get('arch')} ({t.get('method', 'hinf')}), axis {t.get('axis')}: bandwidth "
                          f"{float(t.get('bandwidth_hz') or math.nan):.4g} Hz, gamma {float(t.get('gamma') or math.nan):.4g}, "
-                         f"{'stable' if t.get('stable') else 'UNSTABLE'}")
+                         f"{'stable' if t.get('stable') else 'UNSTABLE'}" + _margins_summary(t))
     lines.append("## Not provided")
     lines.extend(missing or ["nothing: every part of the report is present"])
     lines.append("## Contents")
     lines.append("identification: measured vs simulated time series, Bode with H1 FRF and coherence, cut-off "
                  "boxplots, stiffness map, parameter table; tuning: weights vs achieved responses, F_des -> F "
-                 "Bode, step responses, gains; experiments: bandwidth, runs per architecture, time series; "
+                 "Bode, step responses, Nyquist plot of the sampled loops per architecture, gains, robot "
+                 "interface and margins; experiments: bandwidth, runs per architecture, time series; "
                  "comparison table.")
     return lines
 
@@ -256,6 +275,13 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
             if not isinstance(t.get("curves"), Mapping):
                 missing.append(f"curves of the {t.get('arch')} tune result (axis {t.get('axis', 'x')}): "
                                f"the tuning pages do not draw it; rerun mmtool tune")
+            if not isinstance(t.get("margins"), Mapping):
+                missing.append(f"robot interface and margins of the {t.get('arch')} tune result (axis "
+                               f"{t.get('axis', 'x')}): not in the file (an older mmtool's), its Nyquist page and "
+                               f"margins table rows say so; rerun mmtool tune")
+            elif not isinstance((t.get("curves") or {}).get("loops"), Mapping):
+                missing.append(f"loop responses (curves.loops) of the {t.get('arch')} tune result (axis "
+                               f"{t.get('axis', 'x')}): its Nyquist page shows the margins only; rerun mmtool tune")
         for a in PAPER_NAMES:
             if a not in have:
                 missing.append(f"tune result of architecture {a!r}")
@@ -292,7 +318,11 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
             add(f"tuning {axis}: force Bode", force_bode, ts, title=f"Tuning{sfx}: force closed loop F_des → F")
             add(f"tuning {axis}: step responses", step_responses, ts,
                 title=f"Tuning{sfx}: response to a 20 N step of F_des (linear model, in contact)")
+            order = {a: i for i, a in enumerate(arch_names())}
+            for t in sorted(ts, key=lambda t: (order.get(t.get("arch"), len(order)), t.get("method", ""))):
+                add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) margins", margins_nyquist, t)
         add("tuning: results and gains table", tuning_table, tunes)
+        add("tuning: robot interface and margins table", interface_table, tunes)
     if experiments is not None:
         exd = as_dict(experiments)
         res = exd.get("results", {})
