@@ -476,11 +476,6 @@ CURVE_CHANNELS = ("e_F", "x_err", "u_a")
 #: (``macro``) and at the micro command ``u_a`` (``micro``, not for an architecture that holds the micro).
 MARGIN_LOOPS = ("macro", "micro")
 
-#: Keys of each loop's entry in a tune JSON's ``margins`` (numbers; ``null``: none / infinite,
-#: docs/contract.md section 4).
-MARGIN_KEYS = ("gain_db", "phase_deg", "delay_s", "disk_alpha", "disk_gain_db", "disk_phase_deg",
-               "crossover_hz", "phase_crossover_hz")
-
 
 def _numbers(v: Any, where: str, n: int | None, fix: str) -> int:
     """Check a list of numbers (``null`` allowed: a non-finite value) of length ``n``; its length."""

@@ -1062,9 +1062,10 @@ def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
                               _g(m.get("crossover_hz"), 4, "none"), _g(m.get("phase_crossover_hz"), 4, "none")])
         # the rows of both tables share the page's height (at most 24 rows' worth each)
         n1, n2 = len(irows) + 1, max(len(mrows), 1) + 1
-        a1, a2, a3, _ = fig.subplots(4, 1, height_ratios=[n1, n2, 4.0, max(24.0 - n1 - n2 - 4.0, 0.01)])
+        a1, a2, a3, filler = fig.subplots(4, 1, height_ratios=[n1, n2, 4.0, max(24.0 - n1 - n2 - 4.0, 0.01)])
         for a in fig.axes:
             a.axis("off")
+        filler.set_visible(False)
         a1.set_title("Robot interface and tuning model", loc="left", fontsize=9.5)
         _draw_table(a1, ["architecture", "axis", "period [ms]", "latency [ms]", "declared (source)",
                          "controller [Hz]", "tuned with the interface", "sampled closed loop"], irows,
@@ -1132,7 +1133,11 @@ def margins_nyquist(tune: Any, *, span: float = 2.0, title: str | None = None) -
             m = margins.get(loop) or {}
             th = np.linspace(0.0, _TWO_PI, 361)
             ax.plot(np.cos(th), np.sin(th), color="0.55", lw=0.8, ls=":", label="unit circle |L| = 1")
-            disk = disk_margin_circle(_num(m.get("disk_alpha")))
+            unstable = t.get("margins_stable") is False
+            disk = None if unstable else disk_margin_circle(_num(m.get("disk_alpha")))
+            if unstable:  # a disk margin presumes a stable nominal loop
+                ax.text(0.5, 0.04, "the sampled closed loop is UNSTABLE: no margin holds (no disk drawn)",
+                        transform=ax.transAxes, ha="center", fontsize=9, color="#d62728", fontweight="bold")
             if disk is not None:
                 from matplotlib.patches import Circle
 

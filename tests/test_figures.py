@@ -251,6 +251,119 @@ def test_tune_without_curves_gets_a_note(tunes, fn, monkeypatch):
     assert any(F.NO_CURVES in s for s in texts) and data_axes(mixed)
 
 
+@pytest.fixture(scope="module")
+def margin_tunes(tunes) -> list[dict]:
+    """``tunes`` with the keys of a current tune JSON (robot interface, margins, loop curves) at an
+    8 ms / 2 ms robot interface, margins by the library, as read from a file (``null`` for inf).
+    The paper's lf gains are unstable there (a sampled-loop pole outside the unit circle)."""
+    import json
+
+    from mmtool.io import dumps_json
+    from mmtool.models import RobotInterface
+    from mmtool.tuning.interface import SampledInterface
+    from mmtool.tuning.margins import loop_margins
+
+    iface = SampledInterface.of(RobotInterface(0.008, 0.002), source="--robot-period/--robot-delay")
+    out = []
+    for t in tunes:
+        mg = loop_margins(default_plant().axis("x"), t["arch"], t["gains"], iface)
+        d = dict(t, robot=iface.to_dict(), interface_model={"sampled": True, **iface.lag().to_dict()},
+                 margins=mg.to_dict(), margins_stable=mg.stable, margins_spectral_radius=mg.spectral_radius,
+                 min_delay_margin_s=0.008)
+        d["curves"] = dict(t["curves"], loops=mg.curves())
+        out.append(json.loads(dumps_json(d)))
+    assert [t["margins_stable"] for t in out] == [True, False, True]
+    return out
+
+
+def _no_margins(monkeypatch):
+    import control
+
+    import mmtool.tuning.margins as margins
+
+    def boom(*a, **kw):
+        raise AssertionError("the report must draw the stored margins, not recompute them")
+
+    for mod, name in ((margins, "loop_margins"), (margins, "sampled_loop"), (control, "stability_margins"),
+                      (control, "disk_margins"), (control, "nyquist_plot")):
+        monkeypatch.setattr(mod, name, boom)
+
+
+def test_disk_margin_circle_is_the_region_the_disk_margin_excludes(margin_tunes):
+    """The disk touches every stored loop curve (python-control's alpha is taken on the same
+    frequencies), and crosses the real axis at python-control's disk gain margin."""
+    for t in margin_tunes:
+        for loop, m in t["margins"].items():
+            c = t["curves"]["loops"][loop]
+            L = np.asarray(c["re"]) + 1j * np.asarray(c["im"])
+            center, radius = F.disk_margin_circle(m["disk_alpha"])
+            # L outside the disk, at distance 0 at the worst frequency (curves stored to 6 digits)
+            assert np.min(np.abs(L - center)) == pytest.approx(radius, rel=1e-4, abs=1e-5)
+            assert 20 * math.log10(1 / abs(center + radius)) == pytest.approx(m["disk_gain_db"], rel=1e-9)
+    assert F.disk_margin_circle(2.0) is None and F.disk_margin_circle(math.nan) is None
+
+
+def test_margins_nyquist_draws_the_stored_loops(margin_tunes, monkeypatch):
+    from matplotlib.patches import Circle
+
+    _no_margins(monkeypatch)
+    for t in margin_tunes:
+        fig = F.margins_nyquist(t)
+        assert_filled(fig)
+        panels = [ax for ax in fig.axes if ax.lines]
+        assert [ax.get_title(loc="left").split(",")[0] for ax in panels] == [
+            f"{k} loop" for k in ("macro", "micro") if k in t["margins"]]
+        for ax, loop in zip(panels, t["margins"]):
+            c = t["curves"]["loops"][loop]
+            curve = next(ln for ln in ax.lines if ln.get_label().startswith("L(e^jωT)"))
+            assert curve.get_xdata().tolist() == c["re"] and curve.get_ydata().tolist() == c["im"]
+            assert ax.get_xlim() == (-3.0, 1.0) and ax.get_ylim() == (-2.0, 2.0)
+            disks = [p for p in ax.patches if isinstance(p, Circle)]
+            if t["margins_stable"]:
+                assert len(disks) == 1
+                assert disks[0].center[0] == pytest.approx(F.disk_margin_circle(t["margins"][loop]["disk_alpha"])[0])
+            else:  # no disk margin holds on an unstable loop: not drawn, said instead
+                assert not disks and any("UNSTABLE" in x.get_text() for x in ax.texts)
+        text = " ".join(x.get_text() for ax in fig.axes for x in ax.texts)
+        m = t["margins"]["macro"]
+        assert f"gain margin {m['gain_db']:.3g} dB" in text and f"α = {m['disk_alpha']:.3g}" in text
+        header = " ".join(x.get_text() for x in fig.texts)
+        assert "8 ms period, 2 ms latency" in header and "controller 1000 Hz" in header
+
+
+def test_interface_table_has_the_interface_and_margins(margin_tunes, tunes, monkeypatch):
+    _no_margins(monkeypatch)
+    fig = F.interface_table(margin_tunes)
+    assert_filled(fig)
+    cells = [c.get_text().get_text() for ax in fig.axes for tab in ax.tables for c in tab.get_celld().values()]
+    for t in margin_tunes:
+        for m in t["margins"].values():
+            ms = m["delay_s"] * 1e3  # in ms, whole ms from 1 s on
+            for v in (f"{m['gain_db']:.3g}", f"{m['phase_deg']:.3g}", f"{ms:.0f}" if ms >= 1e3 else f"{ms:.3g}",
+                      f"{m['disk_alpha']:.3g}"):
+                assert v in cells
+    assert cells.count("8 (met)") == 3 and cells.count("8 (MISSED)") == 2  # lf: unstable, delay margin 0
+    assert sum("UNSTABLE" in c for c in cells) == 1 and cells.count("yes (--robot-period/--robot-delay)") == 3
+    # an older file (no interface, no margins): a row that says so and a note
+    old = F.interface_table(tunes)
+    assert_filled(old)
+    cells = [c.get_text().get_text() for ax in old.axes for tab in ax.tables for c in tab.get_celld().values()]
+    assert cells.count("not stored") == 3
+    assert any(F.NO_MARGINS in x.get_text() for ax in old.axes for x in ax.texts)
+
+
+def test_margins_nyquist_of_an_older_file_says_so(tunes, margin_tunes, monkeypatch):
+    _no_margins(monkeypatch)
+    fig = F.margins_nyquist(tunes[0])
+    assert_filled(fig)
+    assert any(F.NO_MARGINS in x.get_text() for ax in fig.axes for x in ax.texts)
+    no_loops = dict(margin_tunes[0], curves={k: v for k, v in margin_tunes[0]["curves"].items() if k != "loops"})
+    fig = F.margins_nyquist(no_loops)
+    assert_filled(fig)
+    texts = " ".join(x.get_text() for ax in fig.axes for x in ax.texts)
+    assert "no stored loop response" in texts and "gain margin" in texts
+
+
 def test_experiment_figures(experiments):
     assert_filled(F.bandwidth_experiment_figure(experiments))
     assert_filled(F.experiment_runs_figure(experiments))

@@ -151,6 +151,66 @@ def test_tune_curves_are_read_back(made, tmp_path):
     assert "curves" not in read_tune(tmp_path / "old.json").results["x"]
 
 
+def test_tune_interface_and_margins_are_read_back(made, tmp_path):
+    rb, lf = read_tune(made["tune_rb"]).results["x"], read_tune(made["tune_lf_all"]).results["x"]
+    for r in (rb, lf):
+        assert {"period_s", "delay_s", "declared", "source", "controller_rate_hz"} <= set(r["robot"])
+        assert isinstance(r["interface_model"]["sampled"], bool) and isinstance(r["margins_stable"], bool)
+    assert set(rb["margins"]) == set(rb["curves"]["loops"]) == {"macro"}  # rb holds the micro
+    assert set(lf["margins"]) == set(lf["curves"]["loops"]) == {"macro", "micro"}
+    assert set(lf["margins"]["micro"]) == {"gain_db", "phase_deg", "delay_s", "disk_alpha", "disk_gain_db",
+                                           "disk_phase_deg", "crossover_hz", "phase_crossover_hz"}
+    loop = lf["curves"]["loops"]["micro"]
+    assert len(loop["f_hz"]) == len(loop["re"]) == len(loop["im"]) > 2
+    raw = json.loads(made["tune_rb"].read_text())
+    old = {k: v for k, v in raw.items() if k not in ("robot", "interface_model", "margins", "margins_stable",
+                                                     "margins_spectral_radius", "min_delay_margin_s")}
+    old["curves"] = {k: v for k, v in old["curves"].items() if k != "loops"}  # an older mmtool's file
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert "margins" not in read_tune(tmp_path / "old.json").results["x"]
+
+
+@pytest.mark.parametrize("change,match", [
+    (lambda d: d["curves"]["loops"]["macro"]["im"].pop(), r"curves\.loops\.macro\.im: has \d+ values, expected"),
+    (lambda d: d["curves"]["loops"]["macro"].pop("re"), r"curves\.loops\.macro: missing key\(s\) re"),
+    (lambda d: d["curves"]["loops"].update(other=d["curves"]["loops"]["macro"]),
+     r"curves\.loops: unknown loop 'other'; use macro, micro"),
+    (lambda d: d["curves"]["loops"]["macro"].__setitem__("f_hz", [1.0]), r"loops\.macro\.f_hz: needs at least 2"),
+    (lambda d: d["curves"].__setitem__("loops", []), r"curves\.loops: must be an object;"),
+    (lambda d: d["margins"]["macro"].__setitem__("gain_db", "big"), r"margins\.macro\.gain_db: must be a number or null"),
+    (lambda d: d["margins"]["macro"].__setitem__("delay_s", True), r"margins\.macro\.delay_s: must be a number"),
+    (lambda d: d["margins"].__setitem__("macro", 1.0), r"margins\.macro: must be an object"),
+    (lambda d: d["margins"].update(u_M={}), r"margins: unknown loop 'u_M'"),
+    (lambda d: d["robot"].pop("period_s"), r"robot: missing key\(s\) period_s"),
+    (lambda d: d["robot"].__setitem__("delay_s", None), r"robot\.delay_s: must be a number, got None"),
+    (lambda d: d["robot"].__setitem__("declared", "yes"), r"robot\.declared: must be true or false"),
+    (lambda d: d["interface_model"].pop("sampled"), r"interface_model: missing key\(s\) sampled"),
+    (lambda d: d["interface_model"].__setitem__("pade_order", {"macro": "one"}),
+     r"interface_model\.pade_order\.macro: must be a number"),
+    (lambda d: d.__setitem__("margins_stable", None), r"margins_stable: must be true or false"),
+    (lambda d: d.__setitem__("min_delay_margin_s", "8 ms"), r"min_delay_margin_s: must be a number or null"),
+], ids=["short-loop", "loop-without-re", "unknown-loop", "one-frequency", "loops-not-object", "margin-not-number",
+        "margin-bool", "margins-loop-not-object", "margins-unknown-loop", "robot-no-period", "robot-null-delay",
+        "declared-not-bool", "model-no-sampled", "pade-order", "stable-null", "required-text"])
+def test_read_tune_refuses_malformed_interface_and_margins(made, tmp_path, change, match):
+    d = json.loads(made["tune_rb"].read_text())
+    change(d)
+    p = tmp_path / "t.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(DataError, match=match) as e:
+        read_tune(p)
+    assert str(e.value).startswith(str(p)) and "\n" not in str(e.value) and "rerun mmtool tune" in str(e.value)
+
+
+def test_read_tune_names_the_axis_of_a_malformed_margin(made, tmp_path):
+    d = json.loads(made["tune_lf_all"].read_text())
+    d["axes"]["x"]["margins"]["micro"]["phase_deg"] = [1.0]
+    p = tmp_path / "t.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(DataError, match=r"t\.json: axes\.x\.margins\.micro\.phase_deg: must be a number or null"):
+        read_tune(p)
+
+
 @pytest.mark.parametrize("change,match", [
     (lambda c: c.pop("step"), r"curves: missing key\(s\) step"),
     (lambda c: c["F"]["mag"].pop(), r"curves\.F\.mag: has 399 values, expected 400"),

@@ -12,10 +12,12 @@ from typer.testing import CliRunner
 
 from mmtool.cli import app
 from mmtool.contract import save_plant
-from mmtool.io import write_json
-from mmtool.models import default_plant
+from mmtool.io import dumps_json, write_json
+from mmtool.models import RobotInterface, default_plant
 from mmtool.reports.pdf import NO_TRACES, build_report, render_report
 from mmtool.tuning.analysis import analyse, tune_curves
+from mmtool.tuning.interface import SampledInterface
+from mmtool.tuning.margins import loop_margins
 from mmtool.tuning.weights import paper_weights
 
 GAINS = {
@@ -26,14 +28,31 @@ GAINS = {
 runner = CliRunner()
 
 
-def _tune(arch: str, wco_hz: float) -> dict:
+def _tune(arch: str, wco_hz: float, axis: str = "x") -> dict:
+    """A tune result of fixed gains as an older mmtool wrote it: no robot interface, no margins."""
     ws = paper_weights().with_wco(2 * math.pi * wco_hz)
-    an = analyse(default_plant().axis("x"), arch, GAINS[arch], ws)
-    return {"arch": arch, "axis": "x", "method": "hinf", "gains": GAINS[arch], "gamma": an.gamma,
+    an = analyse(default_plant().axis(axis), arch, GAINS[arch], ws)
+    return {"arch": arch, "axis": axis, "method": "hinf", "gains": GAINS[arch], "gamma": an.gamma,
             "wco_F_hz": wco_hz, "bandwidth_hz": an.bandwidth_hz, "peak_db": an.peak_db, "stable": an.stable,
             "weights": ws.to_dict(), "channel_norms": an.channel_norms, "binding": list(an.binding),
-            "curves": tune_curves(default_plant().axis("x"), arch, GAINS[arch], ws,
+            "curves": tune_curves(default_plant().axis(axis), arch, GAINS[arch], ws,
                                   bandwidth_hz=an.bandwidth_hz).to_dict()}
+
+
+#: The robot interface of the margin tests: 8 ms period (125 Hz streaming), 2 ms latency.
+ROBOT = RobotInterface(0.008, 0.002)
+
+
+def _with_margins(t: dict) -> dict:
+    """``t`` with the robot interface, the margins and the loop curves a current tune JSON has (the
+    keys of ``TuneResult.to_dict``, margins by the library at :data:`ROBOT`), as read from a file."""
+    iface = SampledInterface.of(ROBOT, source="--robot-period/--robot-delay")
+    mg = loop_margins(default_plant().axis(t["axis"]), t["arch"], t["gains"], iface)
+    d = dict(t, robot=iface.to_dict(), interface_model={"sampled": True, **iface.lag().to_dict()},
+             margins=mg.to_dict(), margins_stable=mg.stable, margins_spectral_radius=mg.spectral_radius,
+             min_delay_margin_s=ROBOT.period_s)
+    d["curves"] = dict(t["curves"], loops=mg.curves())
+    return json.loads(dumps_json(d))  # non-finite values as null, as in a file
 
 
 def _identify() -> dict:
@@ -58,12 +77,19 @@ def inputs() -> dict:
             "tunes": [_tune("unified", 100.0), _tune("rb", 13.0)]}
 
 
+@pytest.fixture(scope="module")
+def margin_tunes(inputs) -> list[dict]:
+    """The tunes of ``inputs`` with their robot interface and margins (current tune JSON)."""
+    return [_with_margins(t) for t in inputs["tunes"]]
+
+
 def test_pdf_valid_pages_and_missing_parts(inputs, tmp_path):
     r = build_report(tmp_path / "r.pdf", **inputs)
     data = (tmp_path / "r.pdf").read_bytes()
     assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
-    # title + boxplots + stiffness map + parameter table + weights + Bode + steps + gains table
-    assert r.pages == 8 == pdf_pages(data) == len(r.titles)
+    # title + boxplots + stiffness map + parameter table + weights + Bode + steps + a margins page per
+    # design (2) + gains table + interface and margins table
+    assert r.pages == 11 == pdf_pages(data) == len(r.titles)
     assert r.titles[0] == "title page" and "tuning x: weights" in r.titles
     assert r.n_bytes == len(data)
     joined = " ".join(r.missing)
@@ -109,9 +135,82 @@ def test_tuning_pages_draw_the_stored_curves(inputs, monkeypatch):
         monkeypatch.setattr(mod, name, boom)
     data, r = render_report(tunes=inputs["tunes"])  # no plant given
     assert [t for t in r.titles if t.startswith("tuning")] == [
-        "tuning x: weights", "tuning x: force Bode", "tuning x: step responses", "tuning: results and gains table"]
-    assert pdf_pages(data) == r.pages == 5
+        "tuning x: weights", "tuning x: force Bode", "tuning x: step responses", "tuning x: unified (hinf) margins",
+        "tuning x: rb (hinf) margins", "tuning: results and gains table", "tuning: robot interface and margins table"]
+    assert pdf_pages(data) == r.pages == 8
     assert not any("curves of the" in m for m in r.missing)
+
+
+def test_margins_pages_draw_the_stored_interface_and_loops(margin_tunes, monkeypatch):
+    """One Nyquist page per design and the interface and margins table get the tune results as
+    stored; neither the sampled loop nor python-control's margins are recomputed."""
+    import control
+
+    import mmtool.reports.pdf as pdf
+    import mmtool.tuning.margins as margins
+
+    def boom(*a, **kw):
+        raise AssertionError("the report must not recompute the margins")
+
+    for mod, name in ((margins, "loop_margins"), (margins, "sampled_loop"), (control, "stability_margins"),
+                      (control, "disk_margins")):
+        monkeypatch.setattr(mod, name, boom)
+    seen: dict[str, list] = {"nyquist": [], "table": []}
+    for name, key in (("margins_nyquist", "nyquist"), ("interface_table", "table")):
+        real = getattr(pdf, name)
+        monkeypatch.setattr(pdf, name, lambda t, *a, _real=real, _key=key, **kw: (seen[_key].append(t),
+                                                                                   _real(t, *a, **kw))[1])
+    data, r = render_report(tunes=margin_tunes)
+    assert pdf_pages(data) == r.pages == 8
+    assert [t for t in r.titles if t.endswith("margins")] == ["tuning x: unified (hinf) margins",
+                                                              "tuning x: rb (hinf) margins"]
+    assert [t["arch"] for t in seen["nyquist"]] == ["unified", "rb"]
+    for got, stored in zip(seen["nyquist"], margin_tunes):
+        assert got["curves"]["loops"] == stored["curves"]["loops"] and got["margins"] == stored["margins"]
+        assert got["robot"] == stored["robot"]
+    assert set(seen["nyquist"][0]["curves"]["loops"]) == {"macro", "micro"}
+    assert set(seen["nyquist"][1]["curves"]["loops"]) == {"macro"}  # rb holds the micro
+    assert len(seen["table"]) == 1 and [t["margins"] for t in seen["table"][0]] == [
+        t["margins"] for t in margin_tunes]
+    assert not any("margins" in m or "curves" in m for m in r.missing)
+
+
+def test_title_page_has_the_interface_and_smallest_delay_margin(margin_tunes):
+    from mmtool.reports.pdf import _title_lines
+
+    lines = _title_lines(None, None, margin_tunes, None, {}, [])
+    uni = next(line for line in lines if line.startswith("unified"))
+    dm = min(m["delay_s"] for m in margin_tunes[0]["margins"].values())
+    assert f"robot 8 ms / 2 ms, smallest delay margin {dm * 1e3:.3g} ms (required 8 ms)" in uni
+
+
+def test_tune_without_margins_is_named_on_the_title_page(inputs, margin_tunes):
+    """An older tune file (no interface, no margins) and one with margins but no loop curves: the
+    report still builds, with the same pages, and says what is missing."""
+    no_loops = dict(margin_tunes[1], curves={k: v for k, v in margin_tunes[1]["curves"].items() if k != "loops"})
+    data, r = render_report(tunes=[inputs["tunes"][0], no_loops])
+    assert r.pages == pdf_pages(data) == 8 and "tuning x: unified (hinf) margins" in r.titles
+    old = [m for m in r.missing if "robot interface and margins of the" in m]
+    assert len(old) == 1 and "unified" in old[0] and "rerun mmtool tune" in old[0]
+    part = [m for m in r.missing if "curves.loops" in m]
+    assert len(part) == 1 and "rb" in part[0] and "margins only" in part[0]
+
+
+def test_all_axes_tune_files_get_a_margins_page_per_axis(tmp_path):
+    """A --axis all tune file: one Nyquist page per axis, every axis in the table."""
+    from mmtool.contract import write_tune
+    from mmtool.reports.pdf import load_report_inputs
+
+    res = {ax: _with_margins(_tune("rb", 13.0, axis=ax)) for ax in ("x", "y")}
+    write_tune(tmp_path / "rb_all.json", res, arch="rb", method="hinf", all_axes=True)
+    write_json(tmp_path / "uni.json", _with_margins(_tune("unified", 100.0)))
+    inp = load_report_inputs(tunes=[tmp_path / "rb_all.json", tmp_path / "uni.json"])
+    data, r = render_report(tunes=inp["tunes"])
+    assert [t for t in r.titles if t.endswith("margins")] == [
+        "tuning x: unified (hinf) margins", "tuning x: rb (hinf) margins", "tuning y: rb (hinf) margins"]
+    # title + (weights, Bode, steps) per axis + 3 margins pages + gains table + interface table
+    assert r.pages == pdf_pages(data) == 1 + 6 + 3 + 2
+    assert not any("margins" in m for m in r.missing)
 
 
 def test_tune_without_curves_is_named_on_the_title_page(inputs):
@@ -132,7 +231,7 @@ def test_cli_report(inputs, tmp_path):
         tunes += ["--tune", str(p)]
     res = runner.invoke(app, ["report", "--plant", str(plant), *tunes, "-o", str(tmp_path / "r.pdf"), "-q"])
     assert res.exit_code == 0, res.output
-    assert "5 pages" in res.output and "not provided: identification results" in res.output
+    assert "8 pages" in res.output and "not provided: identification results" in res.output
     assert (tmp_path / "r.pdf").read_bytes().startswith(b"%PDF")
 
 
