@@ -12,7 +12,9 @@ simulated time series, H1 FRF) take :class:`IdentTrace` objects: the signals, FR
 the identification stored (:mod:`mmtool.sysid.report_trace`), built from the results JSON by
 :func:`mmtool.reports.pdf.identification_traces`; nothing is re-simulated or re-estimated.
 The tuning figures draw the ``curves`` a tune result stores
-(:func:`mmtool.tuning.analysis.tune_curves`) and import nothing from :mod:`mmtool.tuning`.
+(:func:`mmtool.tuning.analysis.tune_curves`) and import nothing from :mod:`mmtool.tuning`;
+the margins figures draw its stored robot interface, margins and loop responses
+(``robot``, ``interface_model``, ``margins``, ``curves.loops``; docs/contract.md section 4.4).
 """
 
 from __future__ import annotations
@@ -1008,7 +1010,7 @@ def _tuning_model(im: Mapping[str, Any], loops: Sequence[str] = ("macro", "micro
     po = im.get("pade_order") or {}
     parts = [f"{k} {_ms(im.get(k + '_delay_s'))} ms (Padé {int(_num(po.get(k), 0))})"
              for k in loops if im.get(k + "_delay_s") is not None]
-    head = "yes: " if short else "tuned with the interface: command delays "
+    head = "yes: " if short else "tuned with the command delays of the interface and the sampling: "
     return head + ", ".join(parts) if parts else ("yes" if short else "tuned with the interface")
 
 
@@ -1068,7 +1070,7 @@ def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
         filler.set_visible(False)
         a1.set_title("Robot interface and tuning model", loc="left", fontsize=9.5)
         _draw_table(a1, ["architecture", "axis", "period [ms]", "latency [ms]", "declared (source)",
-                         "controller [Hz]", "tuned with the interface", "sampled closed loop"], irows,
+                         "controller [Hz]", "delays in the tuning model", "sampled closed loop"], irows,
                     [0.095, 0.04, 0.08, 0.085, 0.2, 0.095, 0.27, 0.135], fontsize=8.0, bbox=[0, 0, 1, 1])
         a2.set_title("Stability margins per loop (sampled loop with the interface)", loc="left", fontsize=9.5)
         if mrows:
@@ -1092,7 +1094,7 @@ def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
                   f"({t['margins_worst_variant']})" for t in ts if t.get("margins_worst_variant")]
         if old:
             notes.append(f"{', '.join(old)}: {NO_MARGINS}")
-        _notes(a3, notes, y=1.0)
+        _notes(a3, notes, width=165, y=1.0)  # narrower than the tables: no overhang to shrink them
     return fig
 
 

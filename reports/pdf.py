@@ -16,8 +16,9 @@ experiments        ``mmtool experiment all PLANT.json tune_*.json --json experim
 =================  ==========================================================================
 
 Sections: title page, identification (time series, Bode + FRF + coherence per axis,
-cut-off boxplots, stiffness map, parameter table), tuning (weights vs achieved responses,
-``F_des -> F`` Bode, step responses, gains table), experiments (bandwidth, runs per
+cut-off boxplots, stiffness map, parameter table), tuning (per axis: weights vs achieved
+responses, ``F_des -> F`` Bode, step responses, and one Nyquist page per tuned design; then
+the gains table and the robot interface and margins table), experiments (bandwidth, runs per
 architecture, time series of the first runs), comparison table.
 
 The PDF is deterministic: identical inputs give identical bytes (``CreationDate=None`` and a
@@ -33,7 +34,11 @@ page instead.  The peg-in-hole is shown by its metrics only.
 
 The tuning pages draw the ``curves`` each tune JSON stores (``F_des -> F`` Bode, channel
 responses with their weights' bounds, the 20 N step; :func:`mmtool.tuning.analysis.tune_curves`);
-a tune file without them (an older mmtool's) gets a note on those pages instead.
+a tune file without them (an older mmtool's) gets a note on those pages instead.  The margins
+pages draw what each tune JSON stores of the robot interface and the sampled loop (``robot``,
+``interface_model``, ``margins``, ``curves.loops``; :mod:`mmtool.tuning.margins`): the Nyquist
+plot of each loop, the disk its disk margin excludes and the margins python-control gave when
+tuning; nothing is recomputed, and a file without these keys is named on the title page.
 """
 
 from __future__ import annotations
