@@ -535,7 +535,7 @@ def _check_curves(c: Any, where: str, fix: str) -> None:
 def _check_interface_keys(r: Mapping[str, Any], pre: str, fix: str) -> None:
     """Validate the robot interface and margin keys of a tune result when present (``robot``,
     ``interface_model``, ``margins``, ``margins_stable``, ``margins_spectral_radius``,
-    ``min_delay_margin_s``, ``margins_worst_variant``; written by ``TuneResult.to_dict``).  A file
+    ``min_delay_margin_s``, ``min_delay_margin_micro_s``, ``margins_worst_variant``; written by ``TuneResult.to_dict``).  A file
     without them (an older mmtool's) is accepted; the report says so.  ``pre`` is
     ``"FILE: "`` or ``"FILE: axes.AXIS."``."""
     def number(v: Any, key: str, *, null: bool = True) -> None:
@@ -581,7 +581,7 @@ def _check_interface_keys(r: Mapping[str, Any], pre: str, fix: str) -> None:
                 number(v, f"margins.{loop}.{k}")
     if "margins_stable" in r:
         boolean(r["margins_stable"], "margins_stable")
-    for k in ("margins_spectral_radius", "min_delay_margin_s"):
+    for k in ("margins_spectral_radius", "min_delay_margin_s", "min_delay_margin_micro_s"):
         if k in r:
             number(r[k], k)
     if r.get("margins_worst_variant") is not None and not isinstance(r["margins_worst_variant"], str):

@@ -37,7 +37,7 @@ __all__ = [
     "parameter_table", "tuning_weights", "tuning_table", "force_bode", "step_responses",
     "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure",
     "comparison_table_figure", "text_page", "table_figure", "NO_MARGINS", "interface_table",
-    "margins_nyquist", "disk_margin_circle",
+    "margins_nyquist", "disk_margin_circle", "required_delay_margin",
 ]
 
 #: Page size of every figure [in]: A4 landscape.
@@ -1021,8 +1021,19 @@ def _stable_text(t: Mapping[str, Any]) -> str:
     return ("stable" if t["margins_stable"] else "UNSTABLE") + (f" (ρ = {_num(rho):.4g})" if rho is not None else "")
 
 
-def _required_text(t: Mapping[str, Any], delay: Any) -> str:
-    req = t.get("min_delay_margin_s")
+def required_delay_margin(t: Mapping[str, Any], loop: str) -> float | None:
+    """The delay margin [s] the loop ``loop`` of tune result ``t`` was required to keep (``None``:
+    none): ``min_delay_margin_s`` for the macro loop, ``min_delay_margin_micro_s`` for the micro
+    loop (docs/contract.md section 4.4); a file without the latter required the former of every loop."""
+    if loop == "micro" and "min_delay_margin_micro_s" in t:
+        v = t["min_delay_margin_micro_s"]
+    else:
+        v = t.get("min_delay_margin_s")
+    return None if v is None else _num(v)
+
+
+def _required_text(t: Mapping[str, Any], loop: str, delay: Any) -> str:
+    req = required_delay_margin(t, loop)
     if req is None:
         return "not required"
     met = delay is None or _num(delay) >= _num(req)
@@ -1058,7 +1069,7 @@ def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
             for loop in [k for k in LOOP_LABELS if k in margins]:
                 m = margins[loop]
                 mrows.append([lab, axis, loop, _g(m.get("gain_db")), _g(m.get("phase_deg")),
-                              _ms(m.get("delay_s")), _required_text(t, m.get("delay_s")),
+                              _ms(m.get("delay_s")), _required_text(t, loop, m.get("delay_s")),
                               _g(m.get("disk_alpha"), none="-"), _g(m.get("disk_gain_db"), none="-"),
                               _g(m.get("disk_phase_deg"), none="-"),
                               _g(m.get("crossover_hz"), 4, "none"), _g(m.get("phase_crossover_hz"), 4, "none")])
@@ -1086,7 +1097,8 @@ def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
                  "broken at one command with the other loops closed, negative-feedback convention (critical "
                  "point -1); computed by python-control when tuning (docs/tuning.md section 9).",
                  "Delay margin: the extra latency at that command the loop tolerates (smallest over the gain "
-                 "crossovers); required: --min-delay-margin (default one robot period). Disk α: balanced disk "
+                 "crossovers); required: of the macro loop --min-delay-margin (default one robot period), of the "
+                 "micro loop one controller period (docs/tuning.md section 9). Disk α: balanced disk "
                  "margin (skew 0), with the gain and phase variations it guarantees together. ∞ / none: no "
                  "gain or phase crossover below the Nyquist frequency. ρ: largest pole modulus of the sampled "
                  "closed loop."]
@@ -1173,12 +1185,12 @@ def margins_nyquist(tune: Any, *, span: float = 2.0, title: str | None = None) -
             ax.set_ylabel("Im L [-]")
             ax.set_title(LOOP_LABELS[loop], loc="left")
             ax.legend(loc="upper left", fontsize=7.5, framealpha=0.9)
-            tx.text(0.5, 1.0, _margins_text(t, m), transform=tx.transAxes, va="top", ha="center",
+            tx.text(0.5, 1.0, _margins_text(t, loop, m), transform=tx.transAxes, va="top", ha="center",
                     multialignment="left", fontsize=9)
     return fig
 
 
-def _margins_text(t: Mapping[str, Any], m: Mapping[str, Any]) -> str:
+def _margins_text(t: Mapping[str, Any], loop: str, m: Mapping[str, Any]) -> str:
     if not m:
         return "no margins stored for this loop"
     pc, gc = m.get("phase_crossover_hz"), m.get("crossover_hz")
@@ -1187,7 +1199,7 @@ def _margins_text(t: Mapping[str, Any], m: Mapping[str, Any]) -> str:
              f"phase margin {_g(m.get('phase_deg'))}°" + (f", delay margin {_ms(m.get('delay_s'))} ms at "
                                                           f"{_g(gc)} Hz" if gc is not None else
                                                           f", delay margin {_ms(m.get('delay_s'))} ms"),
-             f"required delay margin: {_required_text(t, m.get('delay_s'))}".replace("(met)", "ms: met")
+             f"required delay margin: {_required_text(t, loop, m.get('delay_s'))}".replace("(met)", "ms: met")
              .replace("(MISSED)", "ms: MISSED"),
              f"disk margin α = {_g(m.get('disk_alpha'), none='-')}: gain ± {_g(m.get('disk_gain_db'), none='-')} dB "
              f"and phase ± {_g(m.get('disk_phase_deg'), none='-')}° together"]

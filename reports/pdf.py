@@ -58,7 +58,8 @@ from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
                       experiment_traces_figure, force_bode, identification_bode, identification_residuals,
                       identification_time_series, interface_table, margins_nyquist, parameter_table,
-                      step_responses, stiffness_map, text_page, tuning_table, tuning_weights)
+                      required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
+                      tuning_weights)
 
 __all__ = ["ReportResult", "build_report", "render_report", "identification_traces", "experiment_traces",
            "load_report_inputs", "SECTIONS", "NO_TRACES"]
@@ -194,18 +195,20 @@ def load_report_inputs(*, plant: str | os.PathLike | None = None, identify: str 
 # --------------------------------------------------------------------------- report
 
 def _margins_summary(t: Mapping[str, Any]) -> str:
-    """``"; robot 8 ms / 2 ms, delay margin 25.7 ms (required 8 ms)"`` of a tune result ("" without margins)."""
+    """``"; robot 8 ms / 2 ms, delay margins macro 25.7 ms (required 8 ms), micro 26.8 ms (required
+    1 ms)"`` of a tune result ("" without margins)."""
     rob, m = t.get("robot"), t.get("margins")
     if not isinstance(rob, Mapping) or not isinstance(m, Mapping) or not m:
         return ""
     s = (f"; robot {rob['period_s'] * 1e3:g} ms / {rob['delay_s'] * 1e3:g} ms" if rob.get("declared", True)
          else "; no robot interface declared")
-    dms = [v.get("delay_s") for v in m.values() if isinstance(v, Mapping)]
-    finite = [float(v) for v in dms if v is not None]  # null: no gain crossover, an infinite margin
-    dm = min(finite) if finite else None
-    s += f", smallest delay margin {'∞' if dm is None else f'{dm * 1e3:.3g} ms'}"
-    if t.get("min_delay_margin_s") is not None:
-        s += f" (required {t['min_delay_margin_s'] * 1e3:.3g} ms)"
+    parts = []
+    for loop, v in m.items():
+        dm = v.get("delay_s") if isinstance(v, Mapping) else None  # null: no gain crossover, infinite
+        req = required_delay_margin(t, loop)
+        parts.append(f"{loop} {'∞' if dm is None else f'{dm * 1e3:.3g} ms'}"
+                     + ("" if req is None else f" (required {req * 1e3:.3g} ms)"))
+    s += ", delay margins " + ", ".join(parts)
     if "margins_stable" in t and not t["margins_stable"]:
         s += ", sampled loop UNSTABLE"
     return s

@@ -270,6 +270,8 @@ def margin_tunes(tunes) -> list[dict]:
         d = dict(t, robot=iface.to_dict(), interface_model={"sampled": True, **iface.lag().to_dict()},
                  margins=mg.to_dict(), margins_stable=mg.stable, margins_spectral_radius=mg.spectral_radius,
                  min_delay_margin_s=0.008)
+        if "micro" in mg.loops:
+            d["min_delay_margin_micro_s"] = 0.001
         d["curves"] = dict(t["curves"], loops=mg.curves())
         out.append(json.loads(dumps_json(d)))
     assert [t["margins_stable"] for t in out] == [True, False, True]
@@ -342,7 +344,9 @@ def test_interface_table_has_the_interface_and_margins(margin_tunes, tunes, monk
             for v in (f"{m['gain_db']:.3g}", f"{m['phase_deg']:.3g}", f"{ms:.0f}" if ms >= 1e3 else f"{ms:.3g}",
                       f"{m['disk_alpha']:.3g}"):
                 assert v in cells
-    assert cells.count("8 (met)") == 3 and cells.count("8 (MISSED)") == 2  # lf: unstable, delay margin 0
+    # required: 8 ms of the macro loops, 1 ms of the micro loops; lf is unstable (delay margins 0)
+    assert (cells.count("8 (met)"), cells.count("1 (met)"), cells.count("8 (MISSED)"), cells.count("1 (MISSED)")) \
+        == (2, 1, 1, 1)
     assert sum("UNSTABLE" in c for c in cells) == 1 and cells.count("yes (--robot-period/--robot-delay)") == 3
     # an older file (no interface, no margins): a row that says so and a note
     old = F.interface_table(tunes)

@@ -158,13 +158,16 @@ def test_tune_interface_and_margins_are_read_back(made, tmp_path):
         assert isinstance(r["interface_model"]["sampled"], bool) and isinstance(r["margins_stable"], bool)
     assert set(rb["margins"]) == set(rb["curves"]["loops"]) == {"macro"}  # rb holds the micro
     assert set(lf["margins"]) == set(lf["curves"]["loops"]) == {"macro", "micro"}
+    assert lf["min_delay_margin_micro_s"] == 1.0 / lf["robot"]["controller_rate_hz"]  # one controller period
+    assert "min_delay_margin_micro_s" not in rb
     assert set(lf["margins"]["micro"]) == {"gain_db", "phase_deg", "delay_s", "disk_alpha", "disk_gain_db",
                                            "disk_phase_deg", "crossover_hz", "phase_crossover_hz"}
     loop = lf["curves"]["loops"]["micro"]
     assert len(loop["f_hz"]) == len(loop["re"]) == len(loop["im"]) > 2
     raw = json.loads(made["tune_rb"].read_text())
     old = {k: v for k, v in raw.items() if k not in ("robot", "interface_model", "margins", "margins_stable",
-                                                     "margins_spectral_radius", "min_delay_margin_s")}
+                                                     "margins_spectral_radius", "min_delay_margin_s",
+                                                     "min_delay_margin_micro_s")}
     old["curves"] = {k: v for k, v in old["curves"].items() if k != "loops"}  # an older mmtool's file
     (tmp_path / "old.json").write_text(json.dumps(old))
     assert "margins" not in read_tune(tmp_path / "old.json").results["x"]
@@ -189,9 +192,11 @@ def test_tune_interface_and_margins_are_read_back(made, tmp_path):
      r"interface_model\.pade_order\.macro: must be a number"),
     (lambda d: d.__setitem__("margins_stable", None), r"margins_stable: must be true or false"),
     (lambda d: d.__setitem__("min_delay_margin_s", "8 ms"), r"min_delay_margin_s: must be a number or null"),
+    (lambda d: d.__setitem__("min_delay_margin_micro_s", [0.001]), r"min_delay_margin_micro_s: must be a number"),
 ], ids=["short-loop", "loop-without-re", "unknown-loop", "one-frequency", "loops-not-object", "margin-not-number",
         "margin-bool", "margins-loop-not-object", "margins-unknown-loop", "robot-no-period", "robot-null-delay",
-        "declared-not-bool", "model-no-sampled", "pade-order", "stable-null", "required-text"])
+        "declared-not-bool", "model-no-sampled", "pade-order", "stable-null", "required-text",
+        "required-micro-list"])
 def test_read_tune_refuses_malformed_interface_and_margins(made, tmp_path, change, match):
     d = json.loads(made["tune_rb"].read_text())
     change(d)

@@ -51,6 +51,8 @@ def _with_margins(t: dict) -> dict:
     d = dict(t, robot=iface.to_dict(), interface_model={"sampled": True, **iface.lag().to_dict()},
              margins=mg.to_dict(), margins_stable=mg.stable, margins_spectral_radius=mg.spectral_radius,
              min_delay_margin_s=ROBOT.period_s)
+    if "micro" in mg.loops:
+        d["min_delay_margin_micro_s"] = iface.controller_period
     d["curves"] = dict(t["curves"], loops=mg.curves())
     return json.loads(dumps_json(d))  # non-finite values as null, as in a file
 
@@ -180,8 +182,9 @@ def test_title_page_has_the_interface_and_smallest_delay_margin(margin_tunes):
 
     lines = _title_lines(None, None, margin_tunes, None, {}, [])
     uni = next(line for line in lines if line.startswith("unified"))
-    dm = min(m["delay_s"] for m in margin_tunes[0]["margins"].values())
-    assert f"robot 8 ms / 2 ms, smallest delay margin {dm * 1e3:.3g} ms (required 8 ms)" in uni
+    m = margin_tunes[0]["margins"]
+    assert (f"robot 8 ms / 2 ms, delay margins macro {m['macro']['delay_s'] * 1e3:.3g} ms (required 8 ms), "
+            f"micro {m['micro']['delay_s'] * 1e3:.3g} ms (required 1 ms)") in uni
 
 
 def test_tune_without_margins_is_named_on_the_title_page(inputs, margin_tunes):
