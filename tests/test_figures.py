@@ -266,7 +266,7 @@ def margin_tunes(tunes) -> list[dict]:
     iface = SampledInterface.of(RobotInterface(0.008, 0.002), source="--robot-period/--robot-delay")
     out = []
     for t in tunes:
-        mg = loop_margins(default_plant().axis("x"), t["arch"], t["gains"], iface)
+        mg = loop_margins(paper_plant().axis("x"), t["arch"], t["gains"], iface)
         d = dict(t, robot=iface.to_dict(), interface_model={"sampled": True, **iface.lag().to_dict()},
                  margins=mg.to_dict(), margins_stable=mg.stable, margins_spectral_radius=mg.spectral_radius,
                  min_delay_margin_s=0.008)
