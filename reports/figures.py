@@ -1095,7 +1095,8 @@ def interface_table(tunes: Any, *, title: str | None = None) -> Figure:
         notes = ["Margins of the loop the real-time target closes at the controller rate (the plant under a "
                  "zero-order hold, the controller by Tustin, the robot's hold and latency on the macro command), "
                  "broken at one command with the other loops closed, negative-feedback convention (critical "
-                 "point -1); computed by python-control when tuning (docs/tuning.md section 9).",
+                 "point -1); computed when tuning: disk margins by python-control, crossovers refined on the "
+                 "exact response and checked against python-control (docs/tuning.md section 9).",
                  "Delay margin: the extra latency at that command the loop tolerates (smallest over the gain "
                  "crossovers); required: of the macro loop --min-delay-margin (default one robot period), of the "
                  "micro loop one controller period (docs/tuning.md section 9). Disk α: balanced disk "
