@@ -110,8 +110,8 @@ def _fit_reduced(exp, orders, *, fit_tol: float):
                               "message": str(e)})
                 fits.append((None, -math.inf, False))
                 continue
-            yhat = f.simulate(exp)
-        fp = float(100.0 * (1.0 - np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean())))
+            yhat = f.simulate(exp)  # an unstable candidate overflows: its fit is -inf, not acceptable
+            fp = float(100.0 * (1.0 - np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean())))
         dc = float(f.num[-1] / f.den[-1]) if f.den[-1] != 0 else math.inf
         ok = bool(f.converged and f.stable and math.isfinite(fp) and 0.5 < dc < 2.0)
         cands.append({"n": n, "m": m, "fit_percent": fp if math.isfinite(fp) else None,
