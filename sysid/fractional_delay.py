@@ -38,8 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
-from .prefilter import _companion
-from .simulate import DiscreteFilter, _hold_matrices, _tf_arrays, check_intersample, discretize_ss, lsim_ct
+from .prefilter import _bank_ss, _companion
+from .simulate import (DiscreteFilter, _hold_matrices, _siso_ss, _tf_arrays, check_intersample, discretize_ss,
+                       lsim_ct)
 
 __all__ = ["check_delay", "delayed_bank", "lsim_delayed", "split_delay"]
 
@@ -98,11 +99,8 @@ def delayed_ss(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: f
     with ``delay == 0`` exactly the filters of :func:`~mmtool.sysid.simulate.discretize_ss`.
     """
     check_intersample(intersample)
-    A = np.atleast_2d(np.asarray(A, dtype=float))
+    A, B, C, D = _siso_ss(A, B, C, D)
     n = A.shape[0]
-    B = np.asarray(B, dtype=float).reshape(n, 1)
-    C = np.atleast_2d(np.asarray(C, dtype=float)).reshape(-1, n)
-    D = np.asarray(D, dtype=float).reshape(-1)
     k, f = split_delay(delay, dt)
     if f == 0.0:
         base = discretize_ss(A, B, C, D, dt, intersample)
@@ -126,14 +124,7 @@ def delayed_ss(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: f
 def delayed_bank(den: np.ndarray, dt: float, intersample: str, delay: float) -> list:
     """Filters ``s^j / den(s)``, ``j = 0..n`` (den monic) with the input delayed by ``delay`` [s]:
     the input side of the SRIVC prefilter bank (:func:`mmtool.sysid.prefilter._filter_bank`)."""
-    n = den.size - 1
-    A, B = _companion(den)
-    C = np.zeros((n + 1, n))
-    C[:n, :] = np.eye(n)
-    C[n, :] = -den[:0:-1]
-    D = np.zeros(n + 1)
-    D[n] = 1.0
-    return delayed_ss(A, B, C, D, dt, intersample, delay)
+    return delayed_ss(*_bank_ss(den), dt, intersample, delay)
 
 
 def lsim_delayed(num, den, u, dt: float, *, intersample: str = "zoh", delay: float = 0.0) -> np.ndarray:

@@ -51,8 +51,8 @@ def _companion(den: np.ndarray):
     return A, B
 
 
-def _filter_bank(den: np.ndarray, dt: float, intersample: str):
-    """Discrete filters of ``s^k / den(s)``, ``k = 0..n`` (den monic)."""
+def _bank_ss(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of the filters ``s^k / den(s)``, ``k = 0..n`` (den monic), one per row of ``C``."""
     n = den.size - 1
     A, B = _companion(den)
     C = np.zeros((n + 1, n))
@@ -60,7 +60,12 @@ def _filter_bank(den: np.ndarray, dt: float, intersample: str):
     C[n, :] = -den[:0:-1]
     D = np.zeros(n + 1)
     D[n] = 1.0
-    return discretize_ss(A, B, C, D, dt, intersample)
+    return A, B, C, D
+
+
+def _filter_bank(den: np.ndarray, dt: float, intersample: str):
+    """Discrete filters of ``s^k / den(s)``, ``k = 0..n`` (den monic)."""
+    return discretize_ss(*_bank_ss(den), dt, intersample)
 
 
 def _stabilize(den: np.ndarray, t_max: float) -> tuple[np.ndarray, bool]:

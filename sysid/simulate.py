@@ -226,6 +226,14 @@ def _hold_matrices(A: np.ndarray, B: np.ndarray, dt: float, intersample: str):
     return E[:n, :n], E[:n, n:n + 1], E[:n, n + 1:n + 2]
 
 
+def _siso_ss(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Single-input ``(A, B, C, D)`` as float arrays: ``A`` (n, n), ``B`` (n, 1), ``C`` (p, n), ``D`` (p,)."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    n = A.shape[0]
+    return (A, np.asarray(B, dtype=float).reshape(n, 1), np.atleast_2d(np.asarray(C, dtype=float)).reshape(-1, n),
+            np.asarray(D, dtype=float).reshape(-1))
+
+
 def discretize_ss(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float,
                   intersample: str = "zoh") -> list[DiscreteFilter]:
     """Exact discrete filters of a single-input CT state-space system, one per output row.
@@ -261,11 +269,8 @@ def discretize_ss(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt
     ``lfilter`` initial condition.
     """
     check_intersample(intersample)
-    A = np.atleast_2d(np.asarray(A, dtype=float))
+    A, B, C, D = _siso_ss(A, B, C, D)
     n = A.shape[0]
-    B = np.asarray(B, dtype=float).reshape(n, 1)
-    C = np.atleast_2d(np.asarray(C, dtype=float)).reshape(-1, n)
-    D = np.asarray(D, dtype=float).reshape(-1)
     if n == 0:
         return [DiscreteFilter(np.array([d]), np.array([1.0])) for d in D]
     Phi, G0, G1 = _hold_matrices(A, B, dt, intersample)
