@@ -29,9 +29,10 @@ Standard deviation
 Gauss-Newton at the estimate: the Jacobian of the simulated output with respect to
 ``[a_1..a_n, b_0..b_m, tau, offsets (drifts)]``, exact sampled sensitivities
 ``-s^(n-i) B/A^2``, ``s^(m-j)/A`` and ``d/dtau = -s B/A`` (each simulated with the same delayed
-hold), ``cov = sigma2 (J^T J)^-1`` with the SRIVC residual variance ``sigma2`` (the variance the
-other standard deviations use).  ``J^T J`` is accumulated per experiment (``N x (p + 3)`` at a
-time, never ``N x N``).  It assumes white output noise, like the SRIVC covariance.  Needs
+hold), ``cov = (J^T J)^-1 S (J^T J)^-1`` with ``S`` from an autoregressive model of the
+residuals, the sandwich the other standard deviations use (:mod:`mmtool.sysid.covariance`;
+honest under coloured noise).  ``J^T J`` is accumulated per experiment (``N x (p + 3)`` at a
+time, never ``N x N``).  Needs
 ``m < n`` (for ``m = n`` the output jumps with a held input and ``d/dtau`` is not a function):
 then ``std`` is NaN.
 """
@@ -302,7 +303,12 @@ def _parabolic(cost, kb: int, lo: float, hi: float) -> float:
 
 def _gauss_newton_cov(exps, res: SrivcResult, n: int, m: int, intersample: str, offset: str,
                       tau: float) -> np.ndarray:
-    """``sigma2 (J^T J)^-1`` of ``[theta, tau]`` (offsets marginalised), NaN for ``m == n``."""
+    """Covariance of ``[theta, tau]`` (offsets marginalised), NaN for ``m == n``: the sandwich
+    ``(J^T J)^-1 S (J^T J)^-1`` with ``S`` from an autoregressive model of each experiment's
+    residuals (:mod:`mmtool.sysid.covariance`, the method of ``res.covariance``; ``"white"``
+    gives ``sigma2 (J^T J)^-1``)."""
+    from .covariance import _noise_gram
+
     p = n + m + 1
     if m >= n:
         return np.full((p + 1, p + 1), np.nan)
@@ -311,6 +317,9 @@ def _gauss_newton_cov(exps, res: SrivcResult, n: int, m: int, intersample: str, 
     n_exp = len(exps)
     P = p + 1 + k_off * n_exp
     G = np.zeros((P, P))
+    S = np.zeros((P, P))
+    method = getattr(res, "covariance", "ar-sandwich")
+    N_all = sum(ex.n_samples for ex in exps)
     A = res.den
     B = res.num
     A2 = np.convolve(A, A)
@@ -332,11 +341,16 @@ def _gauss_newton_cov(exps, res: SrivcResult, n: int, m: int, intersample: str, 
         J = np.stack(cols, axis=1)
         idx = list(range(p + 1)) + [p + 1 + k_off * e + q for q in range(k_off)]
         G[np.ix_(idx, idx)] += J.T @ J
+        v = ex.y - res.simulate(ex, index=e)
+        Se, *_ = _noise_gram([J[:, q] for q in range(J.shape[1])], v, P * v.size / N_all, method)
+        S[np.ix_(idx, idx)] += Se
     sc = np.sqrt(np.diag(G))
     sc[sc == 0] = 1.0
     Gs = G / np.outer(sc, sc)
     try:
-        cov = np.linalg.inv(Gs) / np.outer(sc, sc) * res.sigma2
+        Ginv = np.linalg.inv(Gs) / np.outer(sc, sc)
     except np.linalg.LinAlgError:
         return np.full((p + 1, p + 1), np.nan)
+    cov = Ginv @ S @ Ginv
+    cov = 0.5 * (cov + cov.T)
     return cov[:p + 1, :p + 1]

@@ -273,3 +273,31 @@ def test_manifest_axis_override(tmp_path):
     mpath.write_text(text)
     res = identify_manifest(mpath)
     assert res.plant.axes["x"].robot == RobotInterface(0.008, 0.003)
+
+
+def test_delay_fit_std_is_honest_under_coloured_noise():
+    """zeta free, delay estimated, AR(1) noise with pole 0.9: the z-scores of K, fc and the
+    delay have a spread near 1 (the Gauss-Newton covariance is a sandwich with an AR noise model)."""
+    import scipy.signal as sg
+
+    from mmtool.sysid.fractional_delay import lsim_delayed
+    from mmtool.sysid.lowpass2 import identify_lowpass2
+
+    K, zeta, fc, tau, dt = 1.2, 1.0, 3.5, 2.5e-3, 1e-3
+    t = np.arange(0.0, 20.0, dt)
+    u = 0.1 * sg.chirp(t, 1.0, 20.0, 20.0)
+    wc = 2 * np.pi * fc
+    y0 = lsim_delayed(np.array([K * wc * wc]), np.array([1.0, 2 * zeta * wc, wc * wc]), u, dt,
+                      intersample="zoh", delay=tau)
+    truth = {"K": K, "fc_hz": fc, "delay_s": tau}
+    z = {k: [] for k in truth}
+    for seed in range(12):
+        e = sg.lfilter([1.0], [1.0, -0.9], np.random.default_rng(seed).standard_normal(t.size))
+        e *= 0.05 * np.std(y0) / np.std(e)
+        r = identify_lowpass2(Experiment(u=u, y=y0 + e, dt=dt), delay="auto")
+        for k in truth:
+            z[k].append((r.params[k].value - truth[k]) / r.params[k].std)
+    for k, v in z.items():
+        v = np.asarray(v)
+        assert 0.6 < np.std(v) < 1.6, (k, v)
+        assert np.all(np.abs(v) < 3.5), (k, v)
