@@ -1,4 +1,4 @@
-"""Linear time-invariant systems: frequency responses and -3 dB crossing analysis.
+"""Linear time-invariant systems: frequency responses, -3 dB crossing analysis, zero-order-hold discretization.
 
 The bottom layer of mmtool next to :mod:`mmtool.models` and :mod:`mmtool.io`: it depends
 on numpy and scipy only (and :mod:`mmtool.errors`), and every layer above it

@@ -38,6 +38,7 @@ import scipy.linalg
 import scipy.signal
 
 from ..errors import DataError, OptionError
+from ..lti.hold import zoh
 
 __all__ = ["INTERSAMPLE", "DiscreteFilter", "apply_bank", "check_intersample", "discretize_ss",
            "discretize_tf", "lsim_ct"]
@@ -213,11 +214,8 @@ def _hold_matrices(A: np.ndarray, B: np.ndarray, dt: float, intersample: str):
     """
     n = A.shape[0]
     if intersample == "zoh":
-        M = np.zeros((n + 1, n + 1))
-        M[:n, :n] = A * dt
-        M[:n, n:] = B * dt
-        E = scipy.linalg.expm(M)
-        return E[:n, :n], E[:n, n:], np.zeros((n, 1))
+        Phi, Gam = zoh(A, B, dt)
+        return Phi, Gam, np.zeros((n, 1))
     M = np.zeros((n + 2, n + 2))
     M[:n, :n] = A * dt
     M[:n, n:n + 1] = B * dt

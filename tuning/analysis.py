@@ -20,12 +20,12 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-import scipy.linalg
 
 from ..architectures.registry import get
 from ..errors import DataError, UnstableError
 from ..lti.bandwidth import Bandwidth, bandwidth
 from ..lti.freqresp import ss_freqresp
+from ..lti.hold import zoh
 from ..models import AxisPlant
 from .hinfnorm import hinf_norm, spectral_abscissa
 from .loops import closed_loop_matrices
@@ -188,8 +188,7 @@ def step_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, t:
     for k in range(1, t.size):
         h = round(float(t[k] - t[k - 1]), 12)
         if h not in cache:
-            M = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * h)
-            cache[h] = (M[:n, :n], M[:n, n:])
+            cache[h] = zoh(A, B, h)
         Ad, Bd = cache[h]
         x = Ad @ x + Bd @ u
         out[k] = C @ x + D @ u

@@ -28,11 +28,11 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
-import scipy.linalg
 import scipy.signal
 
 from ..architectures.registry import get
 from ..architectures.spec import Architecture
+from ..lti.hold import zoh
 from ..models import AxisPlant
 from .interface import SampledInterface
 from .plant import PLANT_INPUTS, physical_plant
@@ -178,12 +178,6 @@ class SampledLoop:
         return control.ss(A, self.B[:, [i]], -self.C[[i]], np.zeros((1, 1)), self.dt)
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = A.shape[0], B.shape[1]
-    M = scipy.linalg.expm(np.block([[A, B], [np.zeros((m, n + m))]]) * T)
-    return M[:n, :n], M[:n, n:]
-
-
 def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any],
                  interface: SampledInterface) -> SampledLoop:
     """The sampled open loop of ``arch`` with ``gains`` on ``axis`` (module docstring).
@@ -207,7 +201,7 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     Cy, Dy = pp.signal_rows(spec.measurements)
     if np.any(Dy[:, cols]):
         raise AssertionError("measurements with direct feedthrough of a command")
-    Ap, Bp = _zoh(pp.A, pp.B[:, cols], T)
+    Ap, Bp = zoh(pp.A, pp.B[:, cols], T)
     npl, nu = Ap.shape[0], len(cmds)
     # the macro command's latency and hold: a shift register of the last L commands
     L = interface.delay_samples + interface.hold_samples - 1 if "u_M" in cmds else 0
