@@ -50,6 +50,8 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.signal import lfilter
 
+from .blas import one_blas_thread
+
 __all__ = ["NoiseModel", "COVARIANCE_METHODS"]
 
 #: ``"ar-sandwich"`` (default, coloured noise) or ``"white"`` (the classical IV formula).
@@ -175,12 +177,8 @@ def _noise_gram(cols: Sequence[np.ndarray | None], resid: np.ndarray, n_free_sha
 
 
 def _gram(W: np.ndarray) -> np.ndarray:
-    """``W^T W`` with one BLAS thread (memory bound; threaded BLAS is much slower on a loaded machine)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        return W.T @ W
-    with threadpool_limits(limits=1, user_api="blas"):
+    """``W^T W`` with one BLAS thread (memory bound; :mod:`mmtool.sysid.blas`)."""
+    with one_blas_thread():
         return W.T @ W
 
 

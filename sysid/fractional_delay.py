@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
+from .blas import one_blas_thread
 from .prefilter import _bank_ss, _companion
 from .simulate import (DiscreteFilter, _hold_matrices, _siso_ss, _tf_arrays, check_intersample, discretize_ss,
                        lsim_ct)
@@ -166,10 +167,6 @@ def lsim_delayed(num, den, u, dt: float, *, intersample: str = "zoh", delay: flo
     d = nump[0]
     A, B = _companion(den)
     C = (nump[:0:-1] - d * den[:0:-1])[None, :]
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        return delayed_ss(A, B, C, np.array([d]), dt, intersample, delay)[0].apply(u)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         filt = delayed_ss(A, B, C, np.array([d]), dt, intersample, delay)[0]
     return filt.apply(u)

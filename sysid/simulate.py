@@ -39,6 +39,7 @@ import scipy.signal
 
 from ..errors import DataError, OptionError
 from ..lti.hold import zoh
+from .blas import one_blas_thread
 
 __all__ = ["INTERSAMPLE", "DiscreteFilter", "apply_bank", "check_intersample", "discretize_ss",
            "discretize_tf", "lsim_ct"]
@@ -391,12 +392,6 @@ def lsim_ct(num, den, u, dt: float, *, intersample: str = "zoh") -> np.ndarray:
     u = np.asarray(u, dtype=float)
     if u.ndim != 1:
         raise DataError(f"lsim_ct: u must be 1-D (one input), got shape {u.shape}")
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        return discretize_tf(num, den, float(dt), intersample=intersample).apply(u)
-    # one BLAS thread: the expm of a tiny matrix is ~1000x slower with spinning BLAS threads
-    # on a loaded machine
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():  # the expm of a tiny matrix (mmtool.sysid.blas)
         filt = discretize_tf(num, den, float(dt), intersample=intersample)
     return filt.apply(u)

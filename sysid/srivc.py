@@ -58,6 +58,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, DataError, OptionError
 from ..progress import report
+from .blas import single_blas_thread
 from .constraint import LinearConstraint, _constraint_basis
 from .fractional_delay import check_delay, delayed_bank, lsim_delayed
 from .covariance import COVARIANCE_METHODS, NoiseModel, _noise_gram, _sandwich
@@ -298,24 +299,7 @@ def _make_result(prep, exps, theta, cov_theta, nuis_std, offs, drs, sigma2, loss
 
 
 # ----------------------------------------------------------------------------- public API
-def _single_blas_thread(func):
-    """Run ``func`` with one BLAS thread: the algebra here is tiny (p x p) or memory bound, and
-    multi-threaded OpenBLAS makes each small call (expm, solve) ~1000x slower on a loaded machine."""
-    import functools
-
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        try:
-            from threadpoolctl import threadpool_limits
-        except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-            return func(*args, **kwargs)
-        with threadpool_limits(limits=1, user_api="blas"):
-            return func(*args, **kwargs)
-
-    return wrapper
-
-
-@_single_blas_thread
+@single_blas_thread
 def ls_svf(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersample: str = "zoh",
            constraint: LinearConstraint | None = None, offset: str = "estimate",
            lambda_svf: float | None = None) -> SrivcResult:
@@ -350,7 +334,7 @@ def ls_svf(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersamp
                         intersample, offset, "ls-svf", lam, n, m)
 
 
-@_single_blas_thread
+@single_blas_thread
 def srivc(data: Experiment | Sequence[Experiment], *, n: int, m: int, intersample: str = "zoh",
           constraint: LinearConstraint | None = None, offset: str = "estimate",
           den0: np.ndarray | None = None, max_iter: int = 50, tol: float = 1e-10,
