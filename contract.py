@@ -487,16 +487,21 @@ def _numbers(v: Any, where: str, n: int | None, fix: str) -> int:
     return len(v)
 
 
+def _keyed_object(v: Any, where: str, keys: Sequence[str], fix: str) -> Mapping[str, Any]:
+    """``v`` if it is an object with every one of ``keys``; else one line naming ``where``."""
+    if not isinstance(v, Mapping):
+        raise DataError(f"{where}: must be an object{' with ' + ', '.join(keys) if keys else ''}; {fix}")
+    miss = [k for k in keys if k not in v]
+    if miss:
+        raise DataError(f"{where}: missing key(s) {', '.join(miss)}; {fix}")
+    return v
+
+
 def _check_curves(c: Any, where: str, fix: str) -> None:
     """Validate the ``curves`` of a tune result (written by ``TuneCurves.to_dict``): keys and
     lengths.  A file without ``curves`` (an older mmtool's) is accepted; the report says so."""
     def obj(v: Any, w: str, keys: Sequence[str]) -> Mapping[str, Any]:
-        if not isinstance(v, Mapping):
-            raise DataError(f"{w}: must be an object{' with ' + ', '.join(keys) if keys else ''}; {fix}")
-        miss = [k for k in keys if k not in v]
-        if miss:
-            raise DataError(f"{w}: missing key(s) {', '.join(miss)}; {fix}")
-        return v
+        return _keyed_object(v, w, keys, fix)
 
     c = obj(c, where, ("f_hz", "F", "channels", "step"))
     n = _numbers(c["f_hz"], f"{where}.f_hz", None, fix)
@@ -549,12 +554,7 @@ def _check_interface_keys(r: Mapping[str, Any], pre: str, fix: str) -> None:
             raise DataError(f"{pre}{key}: must be true or false, got {v!r}; {fix}")
 
     def obj(v: Any, key: str, keys: Sequence[str] = ()) -> Mapping[str, Any]:
-        if not isinstance(v, Mapping):
-            raise DataError(f"{pre}{key}: must be an object{' with ' + ', '.join(keys) if keys else ''}; {fix}")
-        miss = [k for k in keys if k not in v]
-        if miss:
-            raise DataError(f"{pre}{key}: missing key(s) {', '.join(miss)}; {fix}")
-        return v
+        return _keyed_object(v, f"{pre}{key}", keys, fix)
 
     if r.get("robot") is not None:
         rob = obj(r["robot"], "robot", ("period_s", "delay_s"))
