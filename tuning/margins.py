@@ -237,10 +237,6 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     return SampledLoop(A=G_A, B=G_B, C=G_C, dt=T, commands=cmds)
 
 
-def _finite_or_none(v: float) -> float | None:
-    return float(v) if np.isfinite(v) else None
-
-
 #: Dense grid on which the crossovers are located: ``MARGIN_N_FREQ`` log-spaced points
 #: from ``MARGIN_F_MIN_HZ`` to just below the Nyquist frequency.
 MARGIN_N_FREQ = 20000
@@ -302,7 +298,7 @@ def _one_loop(L, T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
                            phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)))
     w = 2 * math.pi * np.logspace(-1.0, math.log10(0.5 / T * 0.999), n_freq)
     alpha, dgm, dpm = control.disk_margins(L, w, skew=0.0)
-    H = np.asarray(L(np.exp(1j * w * T)), complex).ravel()
+    H = H_at(w)
     return LoopMargins(gain_db=g_db, phase_deg=pm_min, delay_s=delay, disk_alpha=float(alpha),
                        disk_gain_db=float(dgm), disk_phase_deg=float(dpm), crossover_hz=f_gc,
                        phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)),
