@@ -293,27 +293,25 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         per = {label: loop_margins(a, arch, gains, iface, disk=disk) for label, a in models}
         return per["nominal"] if len(per) == 1 else worst_margins(per)
 
-    def accept(theta: dict[str, float]) -> str | None:
-        return margins_of(spec.gains_from_values(theta), False).shortfall(required)
+    def shortfall(gains: dict[str, float]) -> str | None:
+        return margins_of(gains, False).shortfall(required)
 
+    pade_err = None
     for attempt in range(3):
         design = _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts,
-                         warm_starts, seed, rel_tol, lag, accept if required is not None else None,
-                         (lambda g: margins_of(g, False).shortfall(required)) if required is not None else None,
-                         progress)
+                         warm_starts, seed, rel_tol, lag, shortfall if required is not None else None, progress)
         margins = margins_of(design[0], True)
         if lag is None:
             break
-        errors, orders = _pade_check(lag, margins)
-        if (orders["macro"], orders["micro"]) == (lag.macro_order, lag.micro_order):
-            break
+        pade_err, orders = _pade_check(lag, margins)
+        if (orders["macro"], orders["micro"]) == (lag.macro_order, lag.micro_order) or attempt == 2:
+            break  # the orders the design was tuned with (and their errors) are the ones reported
         notes.append(f"Padé orders raised from {lag.macro_order}/{lag.micro_order} to {orders['macro']}/"
                      f"{orders['micro']} (macro/micro): the phase error at the crossover exceeded "
                      f"{PADE_PHASE_TOL_DEG:g} deg; tuned again")
         lag = lag.with_orders(orders["macro"], orders["micro"])
     gains, wl_wco, ws_eval, history, dnotes = design
     notes.extend(dnotes)
-    pade_err = _pade_check(lag, margins)[0] if lag is not None else None
     if required is not None:
         why = margins.shortfall(required)
         if why:
@@ -359,13 +357,14 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
 
 def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts, warm_starts,
-            seed, rel_tol, lag, accept, accept_gains, progress):
+            seed, rel_tol, lag, shortfall, progress):
     """One design on the model with the command delays ``lag``: ``(gains, wco_F [rad/s] or None,
-    the weights it is judged by, weight-loop history, notes)``."""
+    the weights it is judged by, weight-loop history, notes)``.  ``shortfall(gains) -> None | str``
+    is the delay-margin requirement (``None``: none)."""
     notes: list[str] = []
     history: tuple = ()
     if method == "manual":
-        gains, notes = manual_lf(ax, lag=lag, accept=accept_gains)
+        gains, notes = manual_lf(ax, lag=lag, accept=shortfall)
         wl_wco, _ = design_wco(ax, arch, gains, weights, lag=lag)
         ws_eval = weights.with_wco(wl_wco) if wl_wco is not None else weights
         notes.append("gamma and wco_F_hz of the manual design: the largest w_co,F at which this fixed design "
@@ -377,7 +376,8 @@ def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, a
     axes = [a for _, a in variants] if robust else [ax]
     wl = weight_loop(axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
                      starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, lag=lag,
-                     accept=accept, progress=progress)
+                     accept=None if shortfall is None else (lambda th: shortfall(spec.gains_from_values(th))),
+                     progress=progress)
     gains = spec.gains_from_values(wl.theta)
     if wl.hit_upper:
         notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "
