@@ -624,8 +624,6 @@ def tune_cmd(
         raise OptionError(f"--starts: need at least 1 start, got {starts}")
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
-    if min_delay_margin is not None and not (math.isfinite(min_delay_margin) and min_delay_margin >= 0):
-        raise OptionError(f"--min-delay-margin {min_delay_margin:g}: must be a delay >= 0 s, e.g. 0.008")
     plant = load_plant(plant_file)
     overridden = robot_period is not None or robot_delay is not None
     plant = _robot_override(plant, robot_period, robot_delay)

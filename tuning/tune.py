@@ -270,8 +270,9 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     elif isinstance(min_delay_margin, (int, float)) and math.isfinite(min_delay_margin) and min_delay_margin >= 0:
         min_dm = float(min_delay_margin)
     else:
-        raise OptionError(f"--min-delay-margin: must be a delay >= 0 s, got {min_delay_margin!r}; "
-                          f"e.g. 0.008 (default: one robot period)")
+        shown = f"{min_delay_margin:g}" if isinstance(min_delay_margin, (int, float)) else repr(min_delay_margin)
+        raise OptionError(f"--min-delay-margin {shown}: must be a delay >= 0 s, e.g. 0.008 (default: one "
+                          f"robot period)")
     lag = iface.lag() if model_interface else None
     if weights is None:
         kw = {} if K_hf_F is None else {"K_hf_F": float(K_hf_F)}
