@@ -26,7 +26,7 @@ from ..errors import ConvergenceError, DataError, OptionError
 from ..progress import Progress
 from .arguments import _choice, _experiments, _name
 from .constraint import LinearConstraint
-from .delta_method import _delta, _srivc_cov
+from .delta_method import _cov_matrix, _delta, _srivc_cov
 from .excitation_check import _band_warning, check_excitation
 from .experiment import Experiment
 from .ident_result import IdentResult, Parameter
@@ -128,6 +128,7 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
         grads = {"c": np.array([m, 0, 0, 0]), "k": np.array([0, 0, 0, m])}
         std = _delta(cov, grads)
         std_white = {"m": 0.0, **_delta(cov_w, grads)}
+        param_cov = _cov_matrix(cov, grads, ("m", "c", "k"))
         params = {
             "m": Parameter("m", m, 0.0, "kg", fixed=True, bounds=(0.0, _INF)),
             "c": Parameter("c", a1 * m, std["c"], "N s/m", bounds=(0.0, _INF)),
@@ -149,6 +150,9 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
         grads = {"m": dm, "c": np.array([m, 0, 0, 0]) + a1 * dm, "k": np.array([0, 0, 0, m]) + b1 * dm}
         std = _delta(cov, grads)
         std_white = _delta(cov_w, grads)
+        vals = np.array([m, a1 * m, b1 * m])  # m, c, k are all proportional to k_env
+        param_cov = _cov_matrix(cov, grads, ("m", "c", "k"),
+                                extra=np.outer(vals, vals) * (k_env_std / k_env) ** 2 if k_env_std > 0 else None)
         if k_env_std > 0:  # m, c, k are all proportional to k_env
             for name_, val in (("m", m), ("c", a1 * m), ("k", b1 * m)):
                 std[name_] = math.hypot(std[name_], val * k_env_std / k_env)
@@ -189,4 +193,5 @@ def identify_flexure(data: Experiment | Sequence[Experiment], *, k_env: float, m
                        intersample=intersample, offset=offset, warnings=tuple(warnings),
                        offsets=tuple(float(o) for o in res.offsets), k_env=float(k_env), method="srivc",
                        info=info, covariance=res.covariance, noise_model=res.noise, std_white=std_white,
-                       residuals=residual_analysis([e.u for e in exps], [e.y - x for e, x in zip(exps, sims)]))
+                       residuals=residual_analysis([e.u for e in exps], [e.y - x for e, x in zip(exps, sims)]),
+                       param_cov=param_cov)

@@ -119,6 +119,10 @@ class IdentResult:
         The white-noise standard deviations, for comparison.
     residuals : ResidualAnalysis or None
         Residual autocorrelation and input cross-correlation tests (:mod:`mmtool.sysid.residuals`).
+    param_cov : mapping or None
+        Joint covariance of the parameters, ``{"names": tuple, "matrix": tuple of rows}``
+        [unit_i * unit_j], by the same method as ``std`` (its diagonal is ``std**2``); a fixed
+        parameter has a zero row (JSON ``"param_cov"``, ``docs/contract.md`` section 4.2).
     """
 
     model: str
@@ -139,6 +143,7 @@ class IdentResult:
     noise_model: Any = None
     std_white: Mapping[str, float] | None = None
     residuals: Any = None
+    param_cov: Mapping[str, Any] | None = None
 
     def value(self, name: str) -> float:
         """Value of parameter ``name``."""
@@ -189,6 +194,36 @@ class IdentResult:
         import control
 
         return control.tf(*self.num_den())
+
+    def cov(self) -> tuple[tuple[str, ...], np.ndarray]:
+        """``(names, matrix)``: the joint covariance of the parameters [unit_i * unit_j]
+        (see :attr:`param_cov`); raises ``ValueError`` when the estimator gave none."""
+        if self.param_cov is None:
+            raise ValueError(f"this {self.model} result carries no parameter covariance")
+        return tuple(self.param_cov["names"]), np.array(self.param_cov["matrix"], dtype=float)
+
+    def to_control(self, *, input: str = "u", output: str = "y"):
+        """The identified model as a :class:`control.TransferFunction` with named signals.
+
+        Parameters
+        ----------
+        input, output : str
+            Signal names (e.g. the recording's columns ``"u_M"``, ``"v_M"``).
+
+        lowpass2 and flexure give their dynamics (a fitted input delay ``delay_s`` [s] is
+        not part of the rational transfer function: add it, e.g. with ``control.pade``);
+        stiffness gives the static gain ``k_env`` [N/m] from position to force (its offset
+        ``F0`` [N] is not part of it).
+        """
+        import control
+
+        num, den = self._num_den_si()
+        return control.tf(num, den, inputs=[input], outputs=[output])
+
+    def _num_den_si(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.model == "stiffness":
+            return np.array([self.params["k_env"].value]), np.array([1.0])
+        return self.num_den()
 
     def simulate(self, exp: Experiment, *, offset: float | None = None) -> np.ndarray:
         """Simulated output of the identified model for (new) data ``exp``, zero initial state.
@@ -257,6 +292,12 @@ class IdentResult:
         }
         if self.model == "flexure":
             d["k_env"] = self.k_env
+        num, den = self._num_den_si()
+        d["num"], d["den"] = num.tolist(), den.tolist()
+        if self.param_cov is not None:
+            names = list(self.param_cov["names"])
+            d["param_cov"] = {"names": names, "matrix": [list(r) for r in self.param_cov["matrix"]],
+                              "units": [self.params[n].unit for n in names]}
         if self.info:
             d["info"] = dict(self.info)
         if self.covariance:

@@ -27,7 +27,7 @@ from ..errors import ConvergenceError, OptionError
 from ..progress import Progress, report
 from .arguments import _choice, _experiments, _name
 from .delay import check_delay_option, srivc_delay
-from .delta_method import _delta, _srivc_cov
+from .delta_method import _cov_matrix, _delta, _srivc_cov
 from .excitation_check import _band_warning, check_excitation
 from .experiment import Experiment
 from .ident_result import IdentResult, Parameter
@@ -142,6 +142,16 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         }
         std = _delta(cov, grads)
         params = _lowpass2_params(K, zeta_hat, wc0, std, zeta_fixed=False)
+        # joint covariance: K, zeta, wc, fc_hz (and the delay, from the Gauss-Newton covariance
+        # of [a1, a2, b0, tau] when it was estimated)
+        jg = {**grads, "fc_hz": grads["wc"] / _TWO_PI}
+        if est is None:
+            param_cov = _cov_matrix(cov, jg, ("K", "zeta", "wc", "fc_hz"))
+        else:
+            full = np.asarray(est.cov, dtype=float)
+            jg = {k: np.concatenate([g, np.zeros(full.shape[0] - 3)]) for k, g in jg.items()}
+            jg["delay_s"] = np.eye(full.shape[0])[-1]
+            param_cov = _cov_matrix(full, jg, ("K", "zeta", "wc", "fc_hz", "delay_s"))
         std_white = _with_fc(_delta(res.cov_white[:3, :3], grads))
         sims = [res.simulate(e, index=i) for i, e in enumerate(exps)]
         per = tuple(fit_metrics(e.y, x) for e, x in zip(exps, sims))
@@ -157,6 +167,10 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
                           intersample=intersample, offset=offset, delay=res.delay)
         report(progress, "output-error refinement", 1, 1)
         params = _lowpass2_params(oe["K"], float(zeta), oe["wc"], oe["std"], zeta_fixed=True)
+        # joint covariance of the output-error estimate [K, wc] (zeta fixed: a zero row)
+        param_cov = _cov_matrix(np.asarray(oe["cov"], dtype=float)[:2, :2],
+                                {"K": np.array([1.0, 0.0]), "wc": np.array([0.0, 1.0]),
+                                 "fc_hz": np.array([0.0, 1.0 / _TWO_PI])}, ("K", "zeta", "wc", "fc_hz"))
         per = oe["per"]
         resid = oe["resid"]
         noise = oe["noise"]
@@ -178,6 +192,12 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
         message += (f"; input delay {res.delay:.6g} s given" if est is None else
                     f"; input delay {est.delay * 1e3:.4g} +/- {est.std * 1e3:.2g} ms estimated "
                     f"(search over 0 .. {est.max_delay:g} s, {est.evaluations} SRIVC runs)")
+        if "delay_s" not in param_cov["names"]:  # fixed, or held by the output-error refinement
+            var = params["delay_s"].std ** 2
+            n_p = len(param_cov["names"])
+            param_cov = {"names": param_cov["names"] + ("delay_s",),
+                         "matrix": tuple(row + (0.0,) for row in param_cov["matrix"])
+                         + ((0.0,) * n_p + (var,),)}
         if est is not None and params["delay_s"].at_bound:
             warnings.append("the input delay ended on 0 (its lower bound): the data show no delay")
     if params["K"].value < 0:
@@ -190,7 +210,7 @@ def identify_lowpass2(data: Experiment | Sequence[Experiment], *, zeta: float | 
                        intersample=intersample, offset=offset, warnings=tuple(warnings),
                        offsets=offsets, method=method, info=info,
                        covariance=res.covariance, noise_model=noise, std_white=std_white,
-                       residuals=residual_analysis([e.u for e in exps], resid))
+                       residuals=residual_analysis([e.u for e in exps], resid), param_cov=param_cov)
 
 
 def _with_fc(std: Mapping[str, float]) -> dict[str, float]:

@@ -151,7 +151,9 @@ def identify_stiffness(force: np.ndarray, position: np.ndarray, *, name: str = "
                        iterations=1, converged=True,
                        message=f"least squares F = k_env x + F0 on {n} of {F.size} samples with {how}",
                        intersample="none", offset="estimate", warnings=tuple(warnings),
-                       offsets=(F0,), method="ols", info=info)
+                       offsets=(F0,), method="ols", info=info,
+                       param_cov={"names": ("k_env", "F0"),
+                                  "matrix": ((std_k ** 2, -xm * sigma2 / Sxx), (-xm * sigma2 / Sxx, std_F0 ** 2))})
 
 
 def _samples(v: Any, what: str, where: str) -> np.ndarray:
