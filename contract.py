@@ -154,7 +154,26 @@ def read_identify_fit(path: str | os.PathLike) -> dict[str, Any]:
             raise DataError(f"{src}: not an identify fit (no {key!r} key); {fix}")
     if not isinstance(d["params"], Mapping):
         raise DataError(f"{src}: key 'params' must be an object of parameter -> value; {fix}")
+    _check_tf_keys(d, f"{src}: ", fix)
     return dict(d)
+
+
+def _check_tf_keys(d: Mapping[str, Any], pre: str, fix: str) -> None:
+    """The optional ``num``, ``den`` (lists of numbers, ``den`` non-empty) and ``param_cov``
+    (``{names, matrix, units}``, a square matrix over ``names``) of an identify result."""
+    for key in ("num", "den"):
+        if key in d and (_numbers(d[key], f"{pre}{key}", None, fix) == 0 and key == "den"):
+            raise DataError(f"{pre}den: must not be empty; {fix}")
+    if d.get("param_cov") is not None:
+        pc = _keyed_object(d["param_cov"], f"{pre}param_cov", ("names", "matrix"), fix)
+        names = pc["names"]
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise DataError(f"{pre}param_cov.names: must be a list of parameter names; {fix}")
+        m = pc["matrix"]
+        if not isinstance(m, list) or len(m) != len(names):
+            raise DataError(f"{pre}param_cov.matrix: must be a list of {len(names)} rows (one per name); {fix}")
+        for i, row in enumerate(m):
+            _numbers(row, f"{pre}param_cov.matrix[{i}]", len(names), fix)
 
 
 def write_identify_results(path: str | os.PathLike, result: Any) -> Path:
@@ -186,6 +205,22 @@ def read_identify_results(path: str | os.PathLike) -> dict[str, Any]:
         raise DataError(f"{src}: key 'datasets' must be a list of objects (one per dataset); {fix}")
     if d.get("plant") is not None:
         Plant.from_dict(d["plant"], source=f"{src}: plant")
+    for i, x in enumerate(ds):
+        if isinstance(x.get("result"), Mapping):
+            _check_tf_keys(x["result"], f"{src}: datasets[{i}].result.", fix)
+    for i, g in enumerate(d.get("groups") or []):
+        if isinstance(g, Mapping):
+            _check_tf_keys(g, f"{src}: groups[{i}].", fix)
+    if "axes_tf" in d:
+        axes = d["axes_tf"]
+        if not isinstance(axes, Mapping):
+            raise DataError(f"{src}: key 'axes_tf' must be an object of axis -> blocks; {fix}")
+        for a, blocks in axes.items():
+            if not isinstance(blocks, Mapping):
+                raise DataError(f"{src}: axes_tf.{a} must be an object of block -> {{input, output, num, den}}; {fix}")
+            for name, t in blocks.items():
+                t = _keyed_object(t, f"{src}: axes_tf.{a}.{name}", ("input", "output", "num", "den"), fix)
+                _check_tf_keys(t, f"{src}: axes_tf.{a}.{name}.", fix)
     if "report_traces" in d:
         tr = d["report_traces"]
         if not isinstance(tr, list):

@@ -151,6 +151,13 @@ class LowPass2:
 
         return control.tf(*self.num_den())
 
+    def to_control(self, *, input: str = "u", output: str = "v"):
+        """The model as a :class:`control.TransferFunction` with named signals
+        (e.g. ``input="u_M", output="v_M"`` for the macro)."""
+        import control
+
+        return control.tf(*self.num_den(), inputs=[input], outputs=[output])
+
     def to_dict(self) -> dict[str, float]:
         """JSON keys of the contract: ``K``, ``zeta``, ``fc_hz``."""
         return {"K": self.K, "zeta": self.zeta, "fc_hz": self.fc_hz}
@@ -203,6 +210,13 @@ class Flexure:
         import control
 
         return control.tf(*self.num_den(k_env))
+
+    def to_control(self, k_env: float = 0.0, *, input: str = "xa", output: str = "xp"):
+        """``G_mup`` for ``k_env`` [N/m] as a :class:`control.TransferFunction` with named
+        signals (active -> passive position, both relative to the flange [m])."""
+        import control
+
+        return control.tf(*self.num_den(k_env), inputs=[input], outputs=[output])
 
     def natural_frequency(self, k_env: float = 0.0) -> float:
         """Undamped natural frequency sqrt((k + k_env)/m) [rad/s]."""
@@ -379,6 +393,33 @@ class AxisPlant:
             raise PlantError(f"flexure variant {variant!r} not in the plant "
                              f"(have: {', '.join(self.flexure_variants) or 'none'})")
         return replace(self, flexure=self.flexure_variants[variant])
+
+    def transfer_functions(self) -> dict[str, dict[str, Any]]:
+        """The axis's blocks as JSON-ready transfer functions (descending powers of s, SI units).
+
+        ``{"macro": {input "u_M", output "v_M"}, "micro_active": {"u_a" -> "v_a"},
+        "flexure": {"xa" -> "xp", with this axis's k_env}}``, each with ``num``, ``den``, and
+        for every flexure variant ``"flexure_<name>"``; ``docs/models.md`` has the models.
+        """
+        out: dict[str, dict[str, Any]] = {}
+        for name, model, inp, outp in (("macro", self.macro, "u_M", "v_M"),
+                                       ("micro_active", self.micro_active, "u_a", "v_a")):
+            num, den = model.num_den()
+            out[name] = {"input": inp, "output": outp, "num": num.tolist(), "den": den.tolist()}
+        flex = {"flexure": self.flexure, **{f"flexure_{k}": f for k, f in self.flexure_variants.items()}}
+        for name, f in flex.items():
+            num, den = f.num_den(self.k_env)
+            out[name] = {"input": "xa", "output": "xp", "num": num.tolist(), "den": den.tolist(),
+                         "k_env": self.k_env}
+        return out
+
+    def to_control(self) -> dict[str, Any]:
+        """The blocks of :meth:`transfer_functions` as :class:`control.TransferFunction`
+        with named input and output (e.g. ``to_control()["macro"]`` is ``u_M -> v_M``)."""
+        import control
+
+        return {name: control.tf(t["num"], t["den"], inputs=[t["input"]], outputs=[t["output"]])
+                for name, t in self.transfer_functions().items()}
 
     def micro_tf(self):
         """``G_mu = G_mup * (1/s) * G_mua`` (commanded active velocity -> passive position)."""

@@ -555,6 +555,13 @@ class GroupSummary:
     params: Mapping[str, Any]      # name -> metrics.Summary
     metrics: Mapping[str, Any]     # fit_percent, mse, r2 -> Summary
     units: Mapping[str, str]
+    #: Transfer function of the mean parameters (descending powers of s, SI units; a flexure
+    #: with the mean k_env of its datasets; stiffness: the static gain k_env)
+    num: tuple[float, ...] = ()
+    den: tuple[float, ...] = ()
+    #: Covariance of the parameters over the group ``{"names", "matrix"}``: the sample
+    #: covariance over the datasets (ddof 1, as ``std``), the estimator's for a single dataset
+    param_cov: Mapping[str, Any] | None = None
 
     @property
     def n(self) -> int:
@@ -574,7 +581,12 @@ class GroupSummary:
                 "n": self.n, "ids": list(self.ids),
                 "params": {k: s.to_dict() for k, s in self.params.items()},
                 "metrics": {k: s.to_dict() for k, s in self.metrics.items()},
-                "units": dict(self.units)}
+                "units": dict(self.units),
+                "num": list(self.num), "den": list(self.den),
+                "param_cov": None if self.param_cov is None else {
+                    "names": list(self.param_cov["names"]),
+                    "matrix": [list(r) for r in self.param_cov["matrix"]],
+                    "units": [self.units.get(n, "") for n in self.param_cov["names"]]}}
 
 
 def _summary(values: Sequence[float], single_std: float):
@@ -601,10 +613,38 @@ def aggregate_results(specs: Sequence[DatasetSpec], results: Sequence[Any]) -> t
         params = {n: _summary([r.value(n) for r in rs], rs[0].std(n)) for n in names}
         mets = {m: summarize(getattr(r.metrics, m) for r in rs) for m in METRICS}
         units = {n: rs[0].params[n].unit for n in names}
+        num, den = _group_tf(model, params, rs)
         out.append(GroupSummary(axis=axis, role=role, variant=variant, model=model,
                                 ids=tuple(specs[i].id for i in idx), params=params, metrics=mets,
-                                units=units))
+                                units=units, num=num, den=den, param_cov=_group_cov(names, rs)))
     return tuple(out)
+
+
+def _group_tf(model: str, params: Mapping[str, Any], rs: Sequence[Any]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """num/den (descending powers of s, SI) of a group's mean parameters."""
+    v = {k: s.mean for k, s in params.items()}
+    if model == "lowpass2":
+        w = v["wc"]
+        return (v["K"] * w * w,), (1.0, 2.0 * v["zeta"] * w, w * w)
+    if model == "flexure":
+        k_env = float(np.mean([r.k_env for r in rs]))
+        return (v["c"], v["k"]), (v["m"], v["c"], v["k"] + k_env)
+    return (v["k_env"],), (1.0,)
+
+
+def _group_cov(names: Sequence[str], rs: Sequence[Any]) -> Mapping[str, Any] | None:
+    """Sample covariance of ``names`` over the group's results (the estimator's for one result)."""
+    if len(rs) == 1:
+        pc = rs[0].param_cov
+        if pc is None:
+            return None
+        idx = [list(pc["names"]).index(n) for n in names if n in pc["names"]]
+        M = np.asarray(pc["matrix"], dtype=float)[np.ix_(idx, idx)]
+        kept = tuple(n for n in names if n in pc["names"])
+        return {"names": kept, "matrix": tuple(tuple(float(x) for x in r) for r in M)}
+    X = np.array([[r.value(n) for n in names] for r in rs], dtype=float)
+    C = np.atleast_2d(np.cov(X, rowvar=False, ddof=1))
+    return {"names": tuple(names), "matrix": tuple(tuple(float(x) for x in r) for r in C)}
 
 
 def _by_location(specs: Sequence[DatasetSpec], results: Sequence[Any], idx: Sequence[int]):
@@ -889,6 +929,8 @@ class ManifestResult:
             "notes": list(self.notes),
             "truth_errors": [dict(e) for e in self.truth_errors],
             "plant": self.plant.to_dict() if self.plant is not None else None,
+            "axes_tf": ({a: ax.transfer_functions() for a, ax in self.plant.axes.items()}
+                        if self.plant is not None else {}),
             "report_traces": [t.to_dict() for t in self.traces],
         }
 
