@@ -87,6 +87,15 @@ class DiscreteBlock:
         """Frequency response at ``f_hz`` [Hz] for the sample rate ``rate_hz`` [Hz]."""
         return dtf_freqresp(self.b, self.a, f_hz, rate_hz)
 
+    def to_control(self, rate_hz: float):
+        """The block as a discrete :class:`control.TransferFunction` at ``rate_hz`` [Hz]
+        (``dt = 1/rate_hz``) with its named input and output (``b``, ``a`` have equal length,
+        so the powers of ``z^-1`` are those of ``z``)."""
+        import control
+
+        return control.tf(list(self.b), list(self.a), 1.0 / rate_hz, inputs=[self.input],
+                          outputs=[self.output], name=self.name)
+
     def to_dict(self) -> dict[str, Any]:
         return {"input": self.input, "output": self.output, "law": self.law,
                 "b": list(self.b), "a": list(self.a)}
@@ -116,6 +125,22 @@ class DiscreteController:
                 raise OptionError(f"simulate: block {blk.name!r} reads {blk.input!r}; give that signal")
             out[blk.output] += scipy.signal.lfilter(blk.b, blk.a, np.asarray(signals[blk.input], float))
         return out
+
+    def to_control(self):
+        """The whole discrete controller as a :class:`control.StateSpace` (``dt = 1/rate_hz``):
+        inputs the measured signals in the order first read, outputs the driven commands
+        (:data:`~mmtool.architectures.spec.COMMANDS` order); blocks on one command add up."""
+        import control
+
+        ins = list(dict.fromkeys(b.input for b in self.blocks))
+        outs = [c for c in COMMANDS if any(b.output == c for b in self.blocks)]
+        dt = 1.0 / self.rate_hz
+        parts = [[control.tf([0.0], [1.0], dt) for _ in ins] for _ in outs]
+        for b in self.blocks:
+            i, o = ins.index(b.input), outs.index(b.output)
+            parts[o][i] = parts[o][i] + control.tf(list(b.b), list(b.a), dt)
+        sys = control.ss(control.combine_tf(parts))
+        return control.ss(sys.A, sys.B, sys.C, sys.D, dt, inputs=ins, outputs=outs, name=f"Kd_{self.arch}")
 
     def to_dict(self) -> dict[str, Any]:
         return {"rate_hz": self.rate_hz, "method": self.method,

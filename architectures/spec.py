@@ -380,6 +380,16 @@ class Architecture:
         n = K.n_states
         return A.reshape(n, n), B.reshape(n, K.ny), C.reshape(K.nu, n), D.reshape(K.nu, K.ny)
 
+    def to_control(self, gains: Mapping[str, Any], *, source: str = "gains"):
+        """The LTI controller ``u = K(s) y`` as a :class:`control.StateSpace` whose inputs are
+        :attr:`measurements` (e.g. ``"e_F"`` [N], ``"xp_des - xp"`` [m]) and whose outputs are
+        :attr:`commands` (``"u_M"``, ``"u_a"`` [m/s]), from contract gains (SI units)."""
+        import control
+
+        A, B, C, D = self.matrices(gains, source=source)
+        return control.ss(A, B, C, D, inputs=list(self.measurements), outputs=list(self.commands),
+                          name=f"K_{self.name}")
+
     def block_matrices(self, gains: Mapping[str, Any], *,
                        source: str = "gains") -> list[tuple[BlockSpec, tuple[np.ndarray, ...]]]:
         """Each block with the ``(A, B, C, D)`` of its law at ``gains`` (SISO)."""

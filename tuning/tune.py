@@ -123,6 +123,29 @@ class TuneResult:
         return (self.analysis.stable and all(r["stable"] for r in self.robust)
                 and (self.margins is None or self.margins.stable))
 
+    def to_control(self, plant: Plant | AxisPlant | None = None, *, outputs: Sequence[str] | None = None):
+        """The tuned controller, or with ``plant`` the tuned closed loop, in python-control.
+
+        Parameters
+        ----------
+        plant : Plant or AxisPlant, optional
+            Without it: the controller ``u = K(s) y`` (:meth:`Architecture.to_control`,
+            inputs the measured signals, outputs the commands [m/s]).  With it: the
+            continuous closed loop of this result's axis (a :class:`Plant`) or of the given
+            :class:`AxisPlant`, inputs ``F_des`` [N], ``xp_des`` [m]
+            (:func:`mmtool.tuning.loops.closed_loop`, with the Padé command delays the design
+            was tuned with, :attr:`lag`; e.g. ``["F", "F_des"]`` is the force response whose
+            -3 dB point is :attr:`bandwidth_hz`).
+        outputs : sequence of str, optional
+            Closed-loop outputs (default :data:`mmtool.tuning.loops.CLOSED_LOOP_OUTPUTS`).
+        """
+        if plant is None:
+            return get(self.arch).to_control(self.gains)
+        from .loops import CLOSED_LOOP_OUTPUTS, closed_loop
+
+        ax = plant.axis(self.axis) if isinstance(plant, Plant) else plant
+        return closed_loop(ax, self.arch, self.gains, outputs=outputs or CLOSED_LOOP_OUTPUTS, lag=self.lag)
+
     def to_dict(self) -> dict[str, Any]:
         """Contract JSON (``docs/contract.md`` section 4) plus the figures behind it."""
         an = self.analysis
