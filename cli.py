@@ -315,13 +315,39 @@ def _frf_check(result: Any, exps: list[Any]) -> list[dict]:
 
 
 def _write_ident_json(json_out: Optional[Path], result: Any, data: list[dict], notes: list[str],
-                      frf_check: Optional[list[dict]] = None) -> None:
-    if json_out is None:
+                      frf_check: Optional[list[dict]] = None, mat_out: Optional[Path] = None) -> None:
+    if json_out is None and mat_out is None:
         return
-    from .contract import write_identify_fit
+    from .contract import identify_fit_document
+    from .io import write_json
 
-    write_identify_fit(json_out, result, data=data, notes=notes, frf_check=frf_check)
-    echo(f"wrote {json_out}")
+    doc = identify_fit_document(result, data=data, notes=notes, frf_check=frf_check)
+    _check_mat(mat_out)
+    if json_out is not None:
+        write_json(json_out, doc)
+        echo(f"wrote {json_out}")
+    _write_mat(mat_out, doc)
+
+
+_MAT_HELP = "Also write the JSON's content as a MATLAB .mat file here (structs; docs/contract.md)."
+
+
+def _check_mat(mat_out: Optional[Path]) -> None:
+    """Refuse an unwritable ``--mat`` before any output is written."""
+    if mat_out is not None:
+        from .export.controller import check_writable
+
+        check_writable(mat_out)
+
+
+def _write_mat(mat_out: Optional[Path], doc: Any) -> None:
+    """``--mat``: the JSON document as a .mat file (:func:`mmtool.export.mat.write_mat`)."""
+    if mat_out is None:
+        return
+    from .export.mat import write_mat
+
+    write_mat(mat_out, doc)
+    echo(f"wrote {mat_out}")
 
 
 @identify_app.command("lowpass2")
@@ -344,6 +370,7 @@ def identify_lowpass2_cmd(
         None, "--max-delay", metavar="S",
         help="Upper end of the --delay auto search [s] (default min(0.1 s, 10 % of the shortest record))."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
+    mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
 ) -> None:
     """Identify K wc^2 / (s^2 + 2 zeta wc s + wc^2) (macro or micro active side), optionally with an
     input delay (--delay)."""
@@ -365,7 +392,7 @@ def identify_lowpass2_cmd(
         res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
                                 offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
     _render_ident(res, _what(files, f"input {input!r}, output {output!r}"), notes)
-    _write_ident_json(json_out, res, data, notes, _frf_check(res, exps))
+    _write_ident_json(json_out, res, data, notes, _frf_check(res, exps), mat_out)
 
 
 @identify_app.command("flexure")
@@ -382,6 +409,7 @@ def identify_flexure_cmd(
     offset: str = typer.Option("estimate", "--offset", help="Output offsets: estimate | estimate+drift | remove | none."),
     resample: bool = typer.Option(False, "--resample", help=_RESAMPLE_HELP),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
+    mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
 ) -> None:
     """Identify the passive side (c s + k) / (m s^2 + c s + k + k_env): m, c, k."""
     from .errors import OptionError
@@ -396,7 +424,7 @@ def identify_flexure_cmd(
         res = identify_flexure(exps if len(exps) > 1 else exps[0], k_env=k_env, mass=mass,
                                intersample=intersample, offset=offset, progress=cb)
     _render_ident(res, _what(files, f"input {input!r}, output {output!r}") + f", k_env {k_env:g} N/m", notes)
-    _write_ident_json(json_out, res, data, notes, _frf_check(res, exps))
+    _write_ident_json(json_out, res, data, notes, _frf_check(res, exps), mat_out)
 
 
 @identify_app.command("stiffness")
@@ -407,6 +435,7 @@ def identify_stiffness_cmd(
     position: str = typer.Option(..., "--position", help="Position column [m]."),
     threshold: Optional[float] = typer.Option(None, "--threshold", help="Contact threshold [N] (default: automatic)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
+    mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
 ) -> None:
     """Identify the environment stiffness k_env [N/m] by regression of F on position."""
     from .io import load_table
@@ -417,7 +446,7 @@ def identify_stiffness_cmd(
     res = identify_stiffness(table[force], table[position], name=what, threshold=threshold)
     _render_ident(res, what, [])
     _write_ident_json(json_out, res, [{"path": str(file), "force": force, "position": position,
-                                       "n_samples": int(table[force].shape[0])}], [])
+                                       "n_samples": int(table[force].shape[0])}], [], mat_out=mat_out)
 
 
 def _render_manifest(res: Any) -> None:
@@ -468,6 +497,8 @@ def identify_manifest_cmd(
                                                help="Write every per-dataset result, the groups and checks here."),
     ignore_expect: bool = typer.Option(False, "--ignore-expect",
                                        help="Exit 0 even if expect checks of the manifest fail (they are still listed)."),
+    mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat",
+                                           help="Also write the --report-json content as a MATLAB .mat file here."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Identify every dataset of MANIFEST.toml and aggregate the plant (mean +- std over positions).
@@ -478,6 +509,7 @@ def identify_manifest_cmd(
     from .errors import DataError, PlantError
     from .sysid.manifest import identify_manifest
 
+    _check_mat(mat_out)
     with progress_renderer(True if quiet else None) as cb:
         res = identify_manifest(manifest, jobs=jobs, progress=cb)
     _render_manifest(res)
@@ -491,6 +523,7 @@ def identify_manifest_cmd(
     if report_json is not None:
         write_identify_results(report_json, res)
         echo(f"wrote {report_json}")
+    _write_mat(mat_out, res.to_dict())
     failed = res.failed_checks
     if failed and not ignore_expect:
         raise DataError(f"{manifest}: {len(failed)} of {len(res.checks)} [[expect]] checks failed (listed "
@@ -603,6 +636,7 @@ def tune_cmd(
                                                           "loop [s] (default: one robot period; the micro loop: "
                                                           "one controller period)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
+    mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Tune the force controller of one architecture (fixed-structure H-infinity or the manual lf recipe)."""
@@ -624,6 +658,7 @@ def tune_cmd(
         raise OptionError(f"--starts: need at least 1 start, got {starts}")
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
+    _check_mat(mat_out)
     plant = load_plant(plant_file)
     overridden = robot_period is not None or robot_delay is not None
     plant = _robot_override(plant, robot_period, robot_delay)
@@ -641,6 +676,10 @@ def tune_cmd(
                               progress=progress)
     if json_out is not None:
         write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
+    if mat_out is not None:
+        from .contract import tune_document
+
+        _write_mat(mat_out, tune_document(results, arch=arch, method=method, all_axes=axis == "all"))
     for a, r in results.items():
         d = r.to_dict()
         wco = (f"{r.wco_F_hz:.4g} Hz" if r.wco_F_hz is not None else
@@ -672,6 +711,46 @@ def tune_cmd(
                      f"{'stable' if row['stable'] else 'UNSTABLE'}")
     if json_out is not None:
         echo(f"wrote {json_out}")
+
+
+@app.command("export")
+@handled
+def export_cmd(
+    tune_file: Path = typer.Argument(..., metavar="TUNE.json", help="mmtool tune --json result (one axis or "
+                                     "--axis all) or a gains file {arch, gains}."),
+    rate: float = typer.Option(..., "--rate", metavar="HZ", help="Controller sample rate [Hz] of the real-time target."),
+    out: Path = typer.Option(..., "--out", "-o", metavar="PATH", help="Output file (c: PATH.h and PATH.c)."),
+    fmt: Optional[str] = typer.Option(None, "--format", metavar="json|csv|mat|c",
+                                      help="Output format (default: from the --out suffix)."),
+    axis: Optional[str] = typer.Option(None, "--axis", help="Export this axis only (default: every axis of the file)."),
+    mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help="Also write the export JSON's "
+                                           "content as a MATLAB .mat file here."),
+) -> None:
+    """Discretize the tuned controller of every block (Tustin, from rest) for a real-time target."""
+    from .errors import OptionError
+    from .export.controller import FORMATS, export_controller, write_export
+
+    if fmt is None:
+        suffix = out.suffix.lower().lstrip(".")
+        fmt = "c" if suffix == "h" else suffix
+        if fmt not in FORMATS:
+            raise OptionError(f"--format: not given and --out {out} has no known suffix; give --format "
+                              f"{'|'.join(FORMATS)} or an --out ending in .json, .csv, .mat or .c")
+    elif fmt not in FORMATS:
+        raise OptionError(f"--format {fmt!r}: unknown; use one of {', '.join(FORMATS)}")
+    ex = export_controller(tune_file, rate, axis=axis)
+    _check_mat(mat_out)  # an unwritable --mat must not leave the main output written
+    files = write_export(ex, out, fmt)
+    blocks = sum(len(c.blocks) for c in ex.axes.values())
+    echo(f"{ex.arch}: {blocks} blocks, {'axis' if len(ex.axes) == 1 else 'axes'} {', '.join(ex.axes)}, "
+         f"at {ex.rate_hz:g} Hz (Tustin; every block starts from rest)")
+    for a, c in ex.axes.items():
+        for b in c.blocks:
+            echo(f"  {a} {b.name}: {b.input} -> {b.output}, order {len(b.a) - 1}")
+    for w in ex.warnings:
+        echo(f"  warning: {w}")
+    echo("wrote " + " and ".join(str(f) for f in files))
+    _write_mat(mat_out, ex.to_dict())
 
 
 @app.command("hinfstruct")

@@ -54,6 +54,7 @@ from .models import Plant
 
 __all__ = ["load_plant", "save_plant",
            "write_identify_fit", "read_identify_fit", "write_identify_results", "read_identify_results",
+           "identify_fit_document",
            "tune_document", "write_tune", "TuneFile", "read_tune", "GainsFile", "read_gains",
            "experiments_document", "write_experiments", "read_experiments", "CONFIG_INF_KEYS", "ReportTrace"]
 
@@ -136,12 +137,18 @@ def write_identify_fit(path: str | os.PathLike, result: Any, *, data: Sequence[M
     frf_check : sequence of mapping, optional
         The nonparametric cross-check per recording (key left out when None).
     """
+    return write_json(path, identify_fit_document(result, data=data, notes=notes, frf_check=frf_check))
+
+
+def identify_fit_document(result: Any, *, data: Sequence[Mapping[str, Any]], notes: Sequence[str],
+                          frf_check: Sequence[Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The JSON document :func:`write_identify_fit` writes (also the content of ``--mat``)."""
     d = dict(_as_dict(result))
     d["data"] = list(data)
     d["notes"] = list(notes)
     if frf_check is not None:
         d["frf_check"] = list(frf_check)
-    return write_json(path, d)
+    return d
 
 
 def read_identify_fit(path: str | os.PathLike) -> dict[str, Any]:

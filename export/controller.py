@@ -23,7 +23,7 @@ from ..contract import read_gains
 from ..errors import OptionError
 from ..io import atomic_write_text, read_json, write_json
 
-__all__ = ["FORMATS", "ControllerExport", "export_controller", "write_export", "output_paths"]
+__all__ = ["FORMATS", "ControllerExport", "export_controller", "write_export", "output_paths", "check_writable"]
 
 #: Formats of :func:`write_export`.
 FORMATS = ("json", "csv", "mat", "c")
@@ -207,13 +207,16 @@ def write_export(export: ControllerExport, out: str | os.PathLike, fmt: str) -> 
 
     header, source = c_sources(export, header_name=paths[0].name)
     for p in paths:  # both in one folder: check it before writing either
-        _check_writable(p)
+        check_writable(p)
     return (atomic_write_text(paths[0], header), atomic_write_text(paths[1], source))
 
 
-def _check_writable(path: Path) -> None:
+def check_writable(path: str | os.PathLike) -> None:
+    """Refuse an output that cannot be written (missing folder, a folder, no permission) before
+    anything is written; :class:`~mmtool.errors.DataError` naming the file and the fix."""
     from ..errors import DataError
 
+    path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise DataError(f"{path}: folder {folder} does not exist; create it or choose another output path")
