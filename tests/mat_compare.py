@@ -34,7 +34,10 @@ def _same(m: Any, j: Any, where: str) -> None:
         assert float(m) == float(j), f"{where}: {m!r} != {j!r}"
         return
     if isinstance(j, str):
-        assert m == j, f"{where}: {m!r} != {j!r}"
+        if j == "":  # an empty char array reads back as an empty array
+            assert np.size(m) == 0, f"{where}: {m!r} != ''"
+            return
+        assert isinstance(m, str) and m == j, f"{where}: {m!r} != {j!r}"
         return
     assert isinstance(j, list)
     nums = all(x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in j)
