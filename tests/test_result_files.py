@@ -197,3 +197,17 @@ def test_python_control_user_rebuilds_the_loop_from_the_files_alone(fits, tuned,
 
     ref = closed_loop(_plant_from(fits).axis("x"), "lf", t["gains"])["F", "F_des"](2j * np.pi * 5.0)
     assert complex(*got["T_5hz"]) == pytest.approx(complex(ref), rel=1e-9)
+
+
+def test_an_unwritable_mat_is_refused_before_anything_is_written(tmp_path, fits):
+    j, m = tmp_path / "env.json", tmp_path / "missing" / "env.mat"
+    res = runner.invoke(app, ["identify", "stiffness", str(DATA / "env_p01.csv.gz"), "--force", "F", "--position",
+                              "x", "--json", str(j), "--mat", str(m)])
+    assert res.exit_code == 1 and not j.exists()
+    assert res.stderr.strip().splitlines() == [f"mmtool: error: {m}: folder {m.parent} does not exist; create it "
+                                               f"or choose another output path"]
+    plant = tmp_path / "plant.json"
+    save_plant(plant, _plant_from(fits))
+    res = runner.invoke(app, ["tune", str(plant), "--arch", "rb", "--json", str(tmp_path / "rb.json"),
+                              "--mat", str(m), "--quiet"])
+    assert res.exit_code == 1 and "does not exist" in res.stderr and not (tmp_path / "rb.json").exists()
