@@ -67,7 +67,7 @@ def _block_code(pre: str, blk: DiscreteBlock) -> tuple[list[str], list[str]]:
          f"double {t}_step({t}_t *s, double x);", ""]
     c = [f"/* {blk.name}: y[k] = b0 x[k] + ... - a1 y[k-1] - ...; b = {{{', '.join(_lit(v) for v in blk.b)}}}, "
          f"a = {{{', '.join(_lit(v) for v in blk.a)}}} */",
-         f"void {t}_init({t}_t *s)", "{", f"    int i;",
+         f"void {t}_init({t}_t *s)", "{", "    int i;",
          f"    for (i = 0; i < {max(n, 1)}; ++i) s->z[i] = 0.0;", "}", "",
          f"double {t}_step({t}_t *s, double x)", "{"]
     if n == 0:
@@ -113,11 +113,11 @@ def c_sources(export, *, header_name: str = "mmtool_controller.h") -> tuple[str,
             src += c
         head += ["typedef struct {"] + [f"    {pre}_{_ident(b.name)}_t {_ident(b.name)};" for b in ctrl.blocks]
         head += [f"}} {pre}_t;",
-                 f"/* every block at rest (x[k] = 0, y[k] = 0 for k < 0) */",
+                 "/* every block at rest (x[k] = 0, y[k] = 0 for k < 0) */",
                  f"void {pre}_init({pre}_t *c);",
-                 f"/* one sample: references F_des [N], xp_des [m], measurements F [N], xp [m] -> commands [m/s] */",
+                 "/* one sample: references F_des [N], xp_des [m], measurements F [N], xp [m] -> commands [m/s] */",
                  f"void {pre}_step({pre}_t *c, double F_des, double F, double xp_des, double xp, "
-                 f"double *u_M, double *u_a);", ""]
+                 "double *u_M, double *u_a);", ""]
         src += [f"void {pre}_init({pre}_t *c)", "{"]
         src += [f"    {pre}_{_ident(b.name)}_init(&c->{_ident(b.name)});" for b in ctrl.blocks]
         src += ["}", "",

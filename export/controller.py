@@ -146,7 +146,7 @@ def export_controller(path: str | os.PathLike, rate_hz: float, *, axis: str | No
         gains = {axis: gf.gains["*"]}
     else:
         raise OptionError(f"--axis {axis!r}: not in {src} (have: {', '.join(gf.gains)}); "
-                          f"use one of those or --axis all")
+                          "use one of those or --axis all")
     bandwidth = _bandwidths(path)
     axes = {a: discretize(gf.arch, g, float(rate_hz), bandwidth_hz=bandwidth.get(a), source="--rate",
                           gains_source=src if a == "*" else f"{src} (axis {a})")
