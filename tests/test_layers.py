@@ -58,3 +58,15 @@ def test_imports_flow_one_way(path):
     src = path.relative_to(ROOT).parts[0].removesuffix(".py")
     wrong = sorted(t for t in _imports(path) - {src} if t in LAYER and LAYER[t] >= LAYER[src])
     assert not wrong, f"{path.relative_to(ROOT)} (layer {LAYER[src]}) imports {wrong} of a layer at or above it"
+
+
+def test_package_init_imports_no_component_at_import_time():
+    """``mmtool/__init__.py`` (the public API, ``docs/api.md``) names modules of every layer but
+    loads them only on first use (PEP 562 ``__getattr__``), so importing mmtool imports none."""
+    tree = ast.parse((ROOT / "__init__.py").read_text())
+    top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert all(isinstance(n, ast.ImportFrom) and n.module == "__future__" for n in top), \
+        "mmtool/__init__.py imports at module level; load names in __getattr__"
+    import mmtool
+
+    assert {m.split(".")[0] for m, _ in mmtool._API.values()} <= set(LAYER)
