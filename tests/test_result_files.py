@@ -131,13 +131,23 @@ def tuned(fits, tmp_path_factory):
     save_plant(plant, _plant_from(fits))
     out = tmp / "lf.json"
     res = runner.invoke(app, ["tune", str(plant), "--arch", "lf", "--method", "manual", "--json", str(out),
-                              "--mat", str(tmp / "lf.mat"), "--quiet"])
+                              "--mat", str(tmp / "lf.mat"), "--export-rate", "1000", "--quiet"])
     assert res.exit_code == 0, res.output
     return out
 
 
 def test_tune_mat_matches_the_json(tuned):
     assert_mat_matches_json(tuned.with_suffix(".mat"), json.loads(tuned.read_text()))
+
+
+def test_export_of_a_tune_file_is_the_tunes_own_export(tuned, tmp_path):
+    """One discretization: `mmtool export --rate R` gives the blocks `tune --export-rate R` stored."""
+    out = tmp_path / "lf_export.json"
+    res = runner.invoke(app, ["export", str(tuned), "--rate", "1000", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    t = json.loads(tuned.read_text())["export"]
+    e = json.loads(out.read_text())
+    assert e["axes"]["x"]["blocks"] == t["blocks"] and e["initial_state"] == t["initial_state"]
 
 
 # The whole script a python-control user writes: numpy, control and json, no mmtool.
