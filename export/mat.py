@@ -12,7 +12,8 @@ The ``.mat`` file holds the same content as the JSON file the command writes
   ``null`` is an empty matrix ``[]``.
 
 The document is first passed through :func:`mmtool.io.to_jsonable`, so an infinite damper
-is ``[]`` exactly where the JSON has ``null``.  Files are written atomically.
+is ``[]`` exactly where the JSON has ``null``.  Files are written atomically, and equal
+documents give byte-identical files (the header's descriptive text is fixed, no date).
 """
 
 from __future__ import annotations
@@ -101,4 +102,12 @@ def write_mat(path: str | os.PathLike, document: Mapping[str, Any]) -> Path:
     doc = to_jsonable(document)
     buf = _io.BytesIO()
     scipy.io.savemat(buf, _fields(doc), long_field_names=True, do_compression=True, oned_as="row")
-    return atomic_write_bytes(path, buf.getvalue())
+    data = bytearray(buf.getvalue())
+    # the 116-byte descriptive text of the MAT 5 header holds the creation time: a fixed text
+    # keeps equal inputs byte-identical (docs/errors.md, "Determinism")
+    data[:_HEADER_TEXT_BYTES] = _HEADER_TEXT.ljust(_HEADER_TEXT_BYTES)
+    return atomic_write_bytes(path, bytes(data))
+
+
+_HEADER_TEXT_BYTES = 116
+_HEADER_TEXT = b"MATLAB 5.0 MAT-file, written by mmtool (docs/contract.md section 4.10)"

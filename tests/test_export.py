@@ -230,3 +230,17 @@ def test_c_code_for_every_axis_of_an_all_axes_file(tmp_path):
     if cc:
         subprocess.run([cc, "-std=c99", "-Wall", "-Werror", "-c", "-o", str(tmp_path / "all.o"), str(files[1])],
                        check=True, capture_output=True)
+
+
+def test_mat_files_are_byte_identical_for_equal_content(tmp_path):
+    import time
+
+    from mmtool.export.mat import write_mat
+
+    doc = export_controller(_all_axes_file(tmp_path), 1000.0).to_dict()
+    a = write_mat(tmp_path / "a.mat", doc)
+    time.sleep(1.1)  # the MAT header's default text holds the time in seconds
+    b = write_mat(tmp_path / "b.mat", doc)
+    assert a.read_bytes() == b.read_bytes()
+    assert a.read_bytes()[:116].rstrip() == b"MATLAB 5.0 MAT-file, written by mmtool (docs/contract.md section 4.10)"
+    assert_mat_matches_json(a, json.loads(json.dumps(doc)))
