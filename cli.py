@@ -803,7 +803,7 @@ def hinfstruct_cmd(
 # ---- experiments and report ----------------------------------------------------------
 
 
-_EXPERIMENT_KINDS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "all")
+_EXPERIMENT_KINDS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "gear", "board", "all")
 
 
 def _fmt_cell(v: Any, unit: str) -> str:
@@ -817,17 +817,22 @@ def _fmt_cell(v: Any, unit: str) -> str:
 @app.command("experiment")
 @handled
 def experiment_cmd(
-    kind: str = typer.Argument(..., help="bandwidth | collision | trajectory | peg-in-hole | all."),
+    kind: str = typer.Argument(..., help="bandwidth | collision | trajectory | peg-in-hole | gear | board | all."),
     plant_file: Path = typer.Argument(..., metavar="PLANT.json", help="Plant JSON (the emulated axes)."),
     gains_files: list[Path] = typer.Argument(..., metavar="GAINS.json...",
                                              help="One tune JSON per architecture (mmtool tune --json)."),
     json_out: Path = typer.Option(..., "--json", help="Write every result and the comparison table here."),
     csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write the comparison table as CSV here "
                                            "(default for 'all': the --json path with suffix .csv)."),
-    axis: str = typer.Option("x", "--axis", help="Axis of bandwidth/collision/trajectory (peg-in-hole uses z)."),
+    axis: str = typer.Option("x", "--axis", help="Axis of bandwidth/collision/trajectory (the assembly tasks "
+                             "peg-in-hole, gear, board use x, y and z)."),
     seed: int = typer.Option(0, "--seed", help="First noise seed; repetition i uses seed + i."),
     runs: Optional[int] = typer.Option(None, "--runs", help="Repetitions of every experiment (default: the "
-                                       "paper's: collision 10, trajectory 5, peg-in-hole 10, bandwidth 3)."),
+                                       "paper's: collision 10, trajectory 5, peg-in-hole 10, gear 3, board 3, "
+                                       "bandwidth 3)."),
+    friction: Optional[float] = typer.Option(None, "--friction", metavar="MU",
+                                             help="Coulomb friction coefficient tool/part of the assembly tasks "
+                                                  "(default 0.3)."),
     quick: bool = typer.Option(False, "--quick", help="Shortened runs (smoke test, not the paper's settings)."),
     robot_period: Optional[float] = _robot_options()[0],
     robot_delay: Optional[float] = _robot_options()[1],
@@ -865,7 +870,7 @@ def experiment_cmd(
         gains[gf.arch] = gf.for_axes(list(plants))  # hand-written gains without an axis: every axis
     with progress_renderer(True if quiet else None) as progress:
         out = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
-                              config=config, progress=progress)
+                              config=config, friction=friction, progress=progress)
     table = out["table"]
     write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
                       config=config, gains_files=gains_files, results=out["results"], table=table)

@@ -24,12 +24,13 @@ Choices (stated in :attr:`RunResult.notes` too):
 - lf is tuned by the paper's manual recipe by default (``lf_method="manual"``): the paper
   compares against its manually tuned lf (8.13 Hz) because it could not use the H-infinity
   functions for it; ``lf_method="hinf"`` tunes it like the others.
-- the peg-in-hole runs on the z axis, so z is tuned too when it is among the experiments.
+- the assembly tasks (peg-in-hole, gear, board) run on the x, y and z axes, so those are tuned
+  too when one of them is among the experiments.
 - failed ``[[expect]]`` checks of the manifest do not stop the run; they are reported.
 
 ``quick=True`` is for smoke tests: one start per H-infinity solve and a coarse weight-loop
 bisection (``rel_tol`` 0.25), one run per experiment with the emulator's shortened
-settings, no peg-in-hole (so no z tuning).  Its numbers are not the paper's settings.
+settings, no assembly tasks (so only one axis is tuned).  Its numbers are not the paper's settings.
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         How lf is tuned (default: the paper's manual recipe).
     experiments : sequence of str, optional
         Experiments to run (:data:`mmtool.emulator.experiments.runner.EXPERIMENTS`); default all
-        (quick: all but the peg-in-hole); ``()`` skips the experiments.
+        (quick: all but the assembly tasks); ``()`` skips the experiments.
     runs : int, optional
         Repetitions of every experiment (default: the paper's; quick: 1).
     starts : int, optional
@@ -136,6 +137,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
                            write_experiments, write_identify_results, write_tune)
     from .emulator.experiments.common import DEFAULT_CONFIG
+    from .emulator.experiments.assembly import TASKS
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
     from .io import atomic_write_text
     from .reports.pdf import build_report
@@ -151,7 +153,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     if starts is not None and starts < 1:
         raise OptionError(f"--starts {starts}: need at least 1 start")
     if experiments is None:
-        kinds = tuple(k for k in EXPERIMENTS if not (quick and k == "peg-in-hole"))
+        kinds = tuple(k for k in EXPERIMENTS if not (quick and k in TASKS))
     else:
         kinds = tuple(experiments)
         for k in kinds:
@@ -202,12 +204,13 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     # ---- tune
     t0 = time.perf_counter()
     tune_axes = [axis]
-    if "peg-in-hole" in kinds:
-        if "z" not in plant.axes:
-            raise OptionError(f"{manifest}: the peg-in-hole runs on axis z, which the plant lacks; drop it "
-                              f"from the experiments")
-        if "z" not in tune_axes:
-            tune_axes.append("z")
+    if any(k in TASKS for k in kinds):
+        for a in ("x", "y", "z"):
+            if a not in plant.axes:
+                raise OptionError(f"{manifest}: the assembly tasks ({', '.join(k for k in kinds if k in TASKS)}) "
+                                  f"run on axes x, y and z; the plant lacks {a}; drop them from the experiments")
+            if a not in tune_axes:
+                tune_axes.append(a)
     n_starts = starts if starts is not None else (1 if quick else 8)
     opts = dict(starts=n_starts, warm_starts=1 if quick else 3, rel_tol=0.25 if quick else 0.01, seed=seed)
     tunes: dict[str, dict[str, Any]] = {}
@@ -230,7 +233,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     if quick:
         notes.append(f"quick: {n_starts} start(s) per H-infinity solve, weight-loop tolerance 25 %"
                      + (", one run per experiment, shortened experiments" if kinds else "")
-                     + (", no peg-in-hole" if experiments is None else "") + ": not the paper's settings")
+                     + (", no assembly tasks" if experiments is None else "") + ": not the paper's settings")
 
     # ---- experiments
     exp_doc = None

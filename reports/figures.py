@@ -35,7 +35,7 @@ __all__ = [
     "PAGE", "STYLE", "ARCH_COLORS", "NO_CURVES", "as_dict", "IdentTrace", "identification_residuals",
     "identification_time_series", "identification_bode", "cutoff_boxplots", "stiffness_map",
     "parameter_table", "tuning_weights", "tuning_table", "force_bode", "step_responses",
-    "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure",
+    "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure", "assembly_figure",
     "comparison_table_figure", "text_page", "table_figure", "NO_MARGINS", "interface_table",
     "margins_nyquist", "disk_margin_circle", "required_delay_margin",
 ]
@@ -779,12 +779,10 @@ _RUN_METRICS = {
                           ("t_xp", "xp returned", "s", 1.0), ("force_rmse", "force RMSE", "N", 1.0)],
     "trajectory": [("max_force_error", "max force error", "N", 1.0), ("force_rmse", "force RMSE", "N", 1.0),
                    ("xp_rmse", "xp RMSE", "µm", 1e6)],
-    "peg-in-hole": [("t_engage", "engaged", "s", 1.0), ("t_insert", "inserted (task time)", "s", 1.0),
-                    ("max_force", "max force", "N", 1.0)],
 }
 _EXPERIMENT_TITLES = {"collision_inside": "collision inside the ROM (gap 2 mm)",
                       "collision_outside": "collision outside the ROM (gap 10 mm)",
-                      "trajectory": "force trajectory 10 N ↔ 20 N", "peg-in-hole": "peg-in-hole (spiral search)"}
+                      "trajectory": "force trajectory 10 N ↔ 20 N"}
 
 
 def experiment_runs_figure(experiments: Any, *, title: str | None = None) -> Figure:
@@ -794,7 +792,7 @@ def experiment_runs_figure(experiments: Any, *, title: str | None = None) -> Fig
     with rc_context(STYLE):
         fig = _figure(title or "Experiments: metrics of every run per architecture (points: runs, bars: mean)")
         if not keys:
-            _empty_note(fig.add_subplot(), "no collision, trajectory or peg-in-hole experiments")
+            _empty_note(fig.add_subplot(), "no collision or trajectory experiments")
             return fig
         ncol = max(len(_RUN_METRICS[k]) for k in keys)
         axs = fig.subplots(len(keys), ncol, squeeze=False)
@@ -1223,3 +1221,75 @@ def _direction_arrows(ax, re: np.ndarray, im: np.ndarray, color: str, span: floa
         if seg[i]:
             ax.annotate("", xy=(re[i + 1], im[i + 1]), xytext=(re[i], im[i]),
                         arrowprops=dict(arrowstyle="-|>", color=color, lw=1.2, mutation_scale=12))
+
+
+#: Titles of the assembly tasks' pages.
+_ASSEMBLY_TITLES = {"peg-in-hole": "peg-in-hole (peg 16 mm, hole 16.8 mm, 20 N)",
+                    "gear": "gear assembly (two gears, 20 N)", "board": "circuit-board assembly (four pins, 10 N)"}
+
+
+def assembly_figure(experiments: Any, task: str, *, title: str | None = None) -> Figure:
+    """One assembly task (``docs/experiments.md``, "Assembly tasks"): the first run's 3-D tool-tip
+    path per architecture, its contact forces per axis, and the task time of every run
+    (force-controlled; runs not inserted within the time limit are counted, not drawn)."""
+    res = _experiment_results(experiments).get(task, {})
+    archs = _ordered(res)
+    with rc_context(STYLE):
+        fig = _figure(title or f"Assembly: {_ASSEMBLY_TITLES.get(task, task)} -- first run and every run's time")
+        if not archs:
+            _empty_note(fig.add_subplot(), f"no {task} results")
+            return fig
+        gs = fig.add_gridspec(3, max(3, len(archs)))
+        for j, a in enumerate(archs):
+            ax = fig.add_subplot(gs[0, j], projection="3d")
+            tr = res[a].get("trace") or {}
+            X, Y, Z = (np.asarray(tr.get(k) or [], dtype=float) * 1e3 for k in ("X", "Y", "Z"))
+            if X.size:
+                ax.plot(X, Y, -Z, color=_arch_color(a), lw=0.8)
+                ax.plot(X[:1], Y[:1], -Z[:1], "o", color="k", ms=3)
+                for r in (res[a].get("runs") or [])[:1]:
+                    for off in r.get("offsets") or []:
+                        ax.plot([off[0] * 1e3], [off[1] * 1e3], [0.0], "x", color="k", ms=5)
+            ax.set_title(f"{a}: tool-tip path (x: opening)", fontsize=9)
+            ax.set_xlabel("x [mm]")
+            ax.set_ylabel("y [mm]")
+            ax.set_zlabel("z [mm] (up)")
+        for i, (k, lab) in enumerate((("Fx", "F_x"), ("Fy", "F_y"), ("Fz", "F_z"))):
+            ax = fig.add_subplot(gs[1, i])
+            for a in archs:
+                tr = res[a].get("trace") or {}
+                t = np.asarray(tr.get("t") or [], dtype=float)
+                f = np.asarray(tr.get(k) or [], dtype=float)
+                if t.size and t.size == f.size:
+                    ax.plot(t, f, color=_arch_color(a), lw=0.8, label=a)
+            ax.set_xlabel("t [s] (parts one after the other)")
+            ax.set_ylabel(f"{lab} [N]")
+            if i == 0:
+                ax.legend(loc="upper right")
+        ax = fig.add_subplot(gs[2, :2])
+        rng = np.random.default_rng(0)
+        for x, a in enumerate(archs):
+            runs = res[a].get("runs") or []
+            vals = [_num(r.get("t_task")) for r in runs]
+            ok = [v for v in vals if math.isfinite(v)]
+            if ok:
+                ax.bar(x, float(np.mean(ok)), width=0.6, color=_arch_color(a), alpha=0.3)
+                ax.plot(x + rng.uniform(-0.15, 0.15, len(ok)), ok, "o", ms=3, color=_arch_color(a))
+            ax.text(x, 0.92, f"{len(ok)} of {len(runs)} inserted", transform=ax.get_xaxis_transform(),
+                    ha="center", va="center", fontsize=8, color=_arch_color(a))
+        ax.set_xlim(-0.6, len(archs) - 0.4)
+        ax.set_xticks(range(len(archs)), archs)
+        ax.set_ylabel("force-controlled task time per run [s]")
+        ax = fig.add_subplot(gs[2, 2])
+        st = res[archs[0]].get("settings") or {}
+        sp = st.get("spiral") or {}
+        lines = [f"F_des z = {_num(st.get('F_des')):g} N, x = y = 0 N",
+                 f"friction mu = {_num(st.get('mu')):g}",
+                 f"spiral: pitch {_num(sp.get('pitch')) * 1e3:g} mm, {_num(sp.get('speed')) * 1e3:g} mm/s",
+                 f"time limit {_num(st.get('timeout')):g} s per part",
+                 f"offset of the opening: disc r = {_num(st.get('offset_max')) * 1e3:g} mm"]
+        if "transfer_s" in st:
+            lines.append(f"totals add a fixed transfer {_num(st.get('transfer_s')):g} s")
+        ax.text(0.0, 1.0, "\n".join(lines), va="top", ha="left", fontsize=8, transform=ax.transAxes)
+        ax.set_axis_off()
+    return fig

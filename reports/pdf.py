@@ -30,7 +30,8 @@ time series, FRF and models the identification stored (``report_traces``; a resu
 without them, an older mmtool's, gets a note on the title page and no time-series or Bode
 pages); the experiments' time-series page shows the first run of each collision and trajectory experiment as the experiments JSON stores it (the
 ``trace`` of each result); a file without traces (an older mmtool's) is named on the title
-page instead.  The peg-in-hole is shown by its metrics only.
+page instead.  Each assembly task (peg-in-hole, gear, board) has a page: the first run's 3-D
+tool-tip path, its forces per axis and every run's task time.
 
 The tuning pages draw the ``curves`` each tune JSON stores (``F_des -> F`` Bode, channel
 responses with their weights' bounds, the 20 N step; :func:`mmtool.tuning.analysis.tune_curves`);
@@ -56,7 +57,7 @@ from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
-                      experiment_traces_figure, force_bode, identification_bode, identification_residuals,
+                      experiment_traces_figure, assembly_figure, force_bode, identification_bode, identification_residuals,
                       identification_time_series, interface_table, margins_nyquist, parameter_table,
                       required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
                       tuning_weights)
@@ -336,13 +337,16 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         res = exd.get("results", {})
         if "bandwidth" in res:
             add("experiments: bandwidth", bandwidth_experiment_figure, exd)
-        if any(k in res for k in ("collision_inside", "collision_outside", "trajectory", "peg-in-hole")):
+        if any(k in res for k in ("collision_inside", "collision_outside", "trajectory")):
             add("experiments: runs", experiment_runs_figure, exd)
             xtr, xnotes = experiment_traces(exd)
             missing.extend(xnotes)
             if xtr:
                 add("experiments: time series", experiment_traces_figure, xtr,
                     title="Experiments: first run of each architecture (measured signals stored by the experiment)")
+        for task in ("peg-in-hole", "gear", "board"):
+            if task in res:
+                add(f"experiments: {task}", assembly_figure, exd, task)
         if exd.get("table"):
             add("comparison table", comparison_table_figure, exd["table"])
         elif not res:

@@ -32,12 +32,20 @@ PAPER: dict[tuple[str, str], dict[str, float | None]] = {
     ("trajectory", "force_rmse"): dict(unified=0.36, lf=0.22, rb=1.89, impr_lf=-61, impr_rb=81),
     ("trajectory", "xp_rmse"): dict(unified=3.43e-5, lf=5.19e-5, rb=None, impr_lf=34, impr_rb=None),
     ("peg-in-hole", "t_insert"): dict(unified=6.56, lf=19.35, rb=29.77, impr_lf=66, impr_rb=78),
+    ("gear", "t_total_best"): dict(unified=63.50, lf=85.10, rb=138.50, impr_lf=25, impr_rb=54),
+    ("gear", "t_gear1_best"): dict(unified=10.40, lf=19.30, rb=37.00, impr_lf=46, impr_rb=72),
+    ("gear", "t_gear2_best"): dict(unified=14.10, lf=27.70, rb=62.00, impr_lf=49, impr_rb=77),
+    ("board", "t_total_best"): dict(unified=26.70, lf=27.90, rb=40.00, impr_lf=4, impr_rb=33),
+    ("board", "t_board_best"): dict(unified=5.70, lf=6.90, rb=19.10, impr_lf=17, impr_rb=70),
 }
 _NONE = dict(unified=None, lf=None, rb=None, impr_lf=None, impr_rb=None)
 #: Extra rows of mmtool (not in the paper's table): force settling and impact peak.
 for _k in ("collision_inside", "collision_outside"):
     PAPER[(_k, "t_force_settled")] = dict(_NONE)
     PAPER[(_k, "max_force")] = dict(_NONE)
+#: Extra rows of mmtool: how many runs of each assembly task were inserted within the time limit.
+for _k in ("peg-in-hole", "gear", "board"):
+    PAPER[(_k, "inserted")] = dict(_NONE)
 
 #: Rows of the table: (experiment key, metric, label, unit, higher is better).
 _ROWS = (
@@ -54,10 +62,18 @@ _ROWS = (
     ("trajectory", "force_rmse", "RMSE force", "N", False),
     ("trajectory", "xp_rmse", "RMSE position xp", "m", False),
     ("peg-in-hole", "t_insert", "task time", "s", False),
+    ("gear", "t_total_best", "total assembly time (best; transfer fixed)", "s", False),
+    ("gear", "t_gear1_best", "installation time gear 1 (best)", "s", False),
+    ("gear", "t_gear2_best", "installation time gear 2 (best)", "s", False),
+    ("board", "t_total_best", "total assembly time (best; transfer fixed)", "s", False),
+    ("board", "t_board_best", "installation time circuit board (best)", "s", False),
     ("collision_inside", "t_force_settled", "force settled (mmtool)", "s", False),
     ("collision_inside", "max_force", "impact peak (mmtool)", "N", False),
     ("collision_outside", "t_force_settled", "force settled (mmtool)", "s", False),
     ("collision_outside", "max_force", "impact peak (mmtool)", "N", False),
+    ("peg-in-hole", "inserted", "runs inserted (mmtool)", "-", True),
+    ("gear", "inserted", "runs inserted (mmtool)", "-", True),
+    ("board", "inserted", "runs inserted (mmtool)", "-", True),
 )
 
 
@@ -139,7 +155,7 @@ def comparison_table(results: Mapping[str, Mapping[str, Any]]) -> ComparisonTabl
     ----------
     results : mapping
         ``results[key][arch]`` with ``key`` one of ``"bandwidth"``, ``"collision_inside"``,
-        ``"collision_outside"``, ``"trajectory"``, ``"peg-in-hole"`` and the result objects of
+        ``"collision_outside"``, ``"trajectory"``, ``"peg-in-hole"``, ``"gear"``, ``"board"`` and the result objects of
         the experiment functions; missing entries give empty cells.
     """
     rows = []

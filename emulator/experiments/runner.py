@@ -12,30 +12,30 @@ from ...progress import Progress
 from ..plant import EmulatorConfig
 from .bandwidth import bandwidth_experiment
 from .collision import collision_experiment
+from .assembly import TASKS, assembly_experiment
 from .comparison import comparison_table
-from .peg_in_hole import peg_in_hole_experiment
 from .trajectory import trajectory_experiment
 
 __all__ = ["EXPERIMENTS", "PAPER_RUNS", "run_experiments"]
 
 #: The experiments :func:`run_experiments` knows (``mmtool experiment KIND``).
-EXPERIMENTS = ("bandwidth", "collision", "trajectory", "peg-in-hole")
+EXPERIMENTS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "gear", "board")
 
 #: Paper repetitions per experiment (the chirp's are not stated: mmtool uses 3).
-PAPER_RUNS = {"bandwidth": 3, "collision": 10, "trajectory": 5, "peg-in-hole": 10}
+PAPER_RUNS = {"bandwidth": 3, "collision": 10, "trajectory": 5, "peg-in-hole": 10, "gear": 3, "board": 3}
 
 
 def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping[str, Mapping[str, Any]]], *,
                     kinds: Sequence[str] = EXPERIMENTS, axis: str = "x", runs: int | None = None,
                     seed: int = 0, config: EmulatorConfig | None = None, quick: bool = False,
-                    progress: Progress | None = None) -> dict[str, Any]:
+                    friction: float | None = None, progress: Progress | None = None) -> dict[str, Any]:
     """Run several experiments for several architectures.
 
     Parameters
     ----------
     plants : mapping
-        Axis plants by axis name (``axis`` for bandwidth/collision/trajectory, ``"z"`` for
-        the peg-in-hole).
+        Axis plants by axis name (``axis`` for bandwidth/collision/trajectory; x, y and z for
+        the assembly tasks peg-in-hole, gear and board).
     gains : mapping
         ``gains[arch][axis]`` gains dicts (contract keys).
     kinds : sequence of str
@@ -44,7 +44,10 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
         Repetitions of every experiment (default: :data:`PAPER_RUNS`).
     quick : bool
         Shortened runs for smoke tests (chirp 20 s, collision 2 s / 4 s, one trajectory cycle,
-        peg timeout 30 s).
+        assembly time limit 20 s).
+    friction : float, optional
+        Coulomb friction coefficient of the assembly tasks (default
+        :data:`mmtool.emulator.assembly.emulator3.DEFAULT_FRICTION`).
 
     Returns
     -------
@@ -57,15 +60,16 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
     res: dict[str, dict[str, Any]] = {}
     for arch, per_axis in gains.items():
         for k in kinds:
-            ax = "z" if k == "peg-in-hole" else axis
-            if ax not in plants:
-                raise OptionError(f"experiment {k}: the plant has no axis {ax!r} (have: {', '.join(plants)})")
-            if ax not in per_axis:
-                raise OptionError(f"experiment {k}: no {arch} gains for axis {ax!r} (have: "
-                                  f"{', '.join(per_axis) or 'none'}); tune that axis (mmtool tune --axis {ax})")
-            g = per_axis[ax]
+            axes = ("x", "y", "z") if k in TASKS else (axis,)
+            for ax in axes:
+                if ax not in plants:
+                    raise OptionError(f"experiment {k}: the plant has no axis {ax!r} (have: {', '.join(plants)})")
+                if ax not in per_axis:
+                    raise OptionError(f"experiment {k}: no {arch} gains for axis {ax!r} (have: "
+                                      f"{', '.join(per_axis) or 'none'}); tune that axis (mmtool tune --axis {ax})")
+            g = per_axis[axis] if k not in TASKS else None
             n = runs if runs is not None else PAPER_RUNS[k]
-            p = plants[ax]
+            p = plants[axis] if k not in TASKS else None
             kw = dict(runs=n, seed=seed, config=config, progress=progress)
             if k == "bandwidth":
                 res.setdefault("bandwidth", {})[arch] = bandwidth_experiment(
@@ -79,6 +83,8 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
                 res.setdefault("trajectory", {})[arch] = trajectory_experiment(
                     p, arch, g, cycles=1 if quick else 2, **kw)
             else:
-                res.setdefault("peg-in-hole", {})[arch] = peg_in_hole_experiment(
-                    p, arch, g, timeout=30.0 if quick else 60.0, **kw)
+                fr = {} if friction is None else {"mu": friction}
+                res.setdefault(k, {})[arch] = assembly_experiment(
+                    k, {a: plants[a] for a in ("x", "y", "z")}, arch, {a: per_axis[a] for a in ("x", "y", "z")},
+                    timeout=20.0 if quick else 60.0, **fr, **kw)
     return {"results": res, "table": comparison_table(res)}
