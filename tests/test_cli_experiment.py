@@ -61,17 +61,36 @@ def test_trajectory_and_peg_in_hole_with_all_axes_gains(files, tmp_path):
     assert res.exit_code == 0, res.output
     d = json.loads(out.read_text())
     peg = d["results"]["peg-in-hole"]["rb"]
-    assert peg["settings"]["axis"] == "z" and peg["runs"][0]["seed"] == 0
+    assert peg["settings"]["axis_gains"]["y"] == GAINS["rb"] and peg["runs"][0]["seed"] == 0
+    assert peg["settings"]["mu"] == 0.3 and peg["settings"]["timeout"] == 20.0  # --quick
+    assert set(peg["trace"]) == {"t", "X", "Y", "Z", "Fx", "Fy", "Fz"}
     res = _run("trajectory", files / "plant.json", files / "lf.json", "--json", out, "--runs", "1", "-q")
     assert res.exit_code == 0, res.output
     tr = json.loads(out.read_text())["results"]["trajectory"]["lf"]
     assert tr["summary"]["xp_rmse"]["mean"] > 0 and tr["settings"]["transition"] == 0.25
 
 
-def test_peg_in_hole_needs_z_gains(files, tmp_path):
+def test_gear_and_board_commands_and_friction_option(files, tmp_path):
+    out = tmp_path / "g.json"
+    for kind in ("gear", "board"):
+        res = _run(kind, files / "plant.json", files / "rb_all.json", "--json", out, "--runs", "1", "--quick",
+                   "--friction", "0.1", "-q")
+        assert res.exit_code == 0, res.output
+        r = json.loads(out.read_text())["results"][kind]["rb"]
+        assert r["settings"]["mu"] == 0.1 and r["runs"][0]["inserted"] in (True, False)
+        row = next(x for x in json.loads(out.read_text())["table"]["rows"]
+                   if x["experiment"] == kind and x["metric"] == "t_total_best")
+        assert row["paper"]["unified"] in (63.5, 26.7)
+    res = _run("peg-in-hole", files / "plant.json", files / "rb_all.json", "--json", out, "--friction", "-0.2", "-q")
+    assert res.exit_code == 1
+    assert "friction coefficient mu = -0.2: must be a finite number >= 0" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_peg_in_hole_needs_the_gains_of_every_axis(files, tmp_path):
     res = _run("peg-in-hole", files / "plant.json", files / "rb.json", "--json", tmp_path / "o.json", "-q")
     assert res.exit_code == 2
-    assert "no rb gains for axis 'z'" in res.stderr and "mmtool tune --axis z" in res.stderr
+    assert "no rb gains for axis 'y'" in res.stderr and "mmtool tune --axis y" in res.stderr
 
 
 @pytest.mark.parametrize("content,code,match", [

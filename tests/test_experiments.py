@@ -1,5 +1,6 @@
 """Tests of the emulated experiments: metric functions on signals with known answers, the
-experiments against closed-form / linear-model answers, segmented runs, the comparison table."""
+experiments against closed-form / linear-model answers, the comparison table (the assembly
+tasks: tests/test_assembly.py)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,6 @@ from mmtool.emulator.experiments.bandwidth import BandwidthResult, bandwidth_exp
 from mmtool.emulator.experiments.collision import CollisionResult, collision_experiment, collision_metrics
 from mmtool.emulator.experiments.common import Summary, in_contact_state
 from mmtool.emulator.experiments.comparison import PAPER, comparison_table
-from mmtool.emulator.experiments.peg_in_hole import _Resumable, _state_at, peg_in_hole_experiment
 from mmtool.emulator.experiments.trajectory import force_trajectory, trajectory_experiment, trajectory_metrics
 from mmtool.emulator.metrics import (cutoff_hz, first_time, quintic, relative_improvement, rmse,
                                      settling_time, spiral)
@@ -280,47 +280,6 @@ def test_in_contact_state_is_at_rest_for_every_architecture():
     for arch, g in GAINS.items():
         rec = emu.run(make_controller(arch, g, dt=1e-3, F_des=15.0), 0.2, surface=surf, initial=init)
         np.testing.assert_allclose(rec.true["F"], 15.0, atol=1e-9)
-
-
-def test_segmented_runs_equal_one_run():
-    """The peg-in-hole's resumable segments reproduce an uninterrupted run exactly."""
-    init, surf = in_contact_state(AZ, 20.0)
-    emu = AxisEmulator(AZ, QUIET)
-    g = GAINS["unified"]
-    Fd = 20.0 + 3.0 * np.sin(np.arange(1001) * 1e-3 * 20)  # + the extra sample of the last segment
-    whole = emu.run(make_controller("unified", g, dt=1e-3, F_des=Fd), 1.0, surface=surf, initial=init)
-    ctrl = _Resumable(make_controller("unified", g, dt=1e-3, F_des=Fd))
-    state, k, parts = init, 0, []
-    for seg in (300, 250, 450):
-        ctrl.snap_at, ctrl.calls, ctrl.t0 = seg, 0, k * 1e-3
-        rec = emu.run(ctrl, (seg + 1) * 1e-3, surface=surf, initial=state)
-        parts.append(np.asarray(rec.true["F"][:seg]))
-        state, ctrl.inner = _state_at(rec, seg), ctrl.snap
-        k += seg
-    np.testing.assert_allclose(np.concatenate(parts), whole.true["F"], rtol=1e-12, atol=1e-9)
-
-
-def test_peg_engages_only_inside_the_clearance():
-    r = peg_in_hole_experiment(AZ, "unified", GAINS["unified"], runs=2, seed=5, timeout=15.0)
-    for run in r.runs:
-        assert run.inserted and run.t_insert > run.t_engage
-        t = np.array([run.t_engage])
-        x, y = spiral(t, pitch=0.5e-3, speed=2e-3)
-        off = math.hypot(x[0] - run.hole_offset[0], y[0] - run.hole_offset[1])
-        assert off <= 0.4e-3 + 2e-3 * 1e-3  # within the clearance (one sample of spiral motion)
-        assert math.hypot(*run.hole_offset) <= 1.5e-3
-    assert r.summary["t_drop"].n == 2
-    json.dumps(r.to_dict())
-
-
-def test_peg_not_inserted_within_timeout_is_missing():
-    # hole 1.2-1.5 mm away: the spiral needs longer than 1 s to reach it
-    r = peg_in_hole_experiment(AZ, "rb", GAINS["rb"], runs=1, seed=0, timeout=1.0, offset_max=1.5e-3)
-    assert math.hypot(*r.runs[0].hole_offset) > 1e-3  # seed 0 draws a far hole
-    assert not r.runs[0].inserted and r.runs[0].t_engage is None
-    assert r.summary["t_insert"].n_missing == 1 and r.summary["t_insert"].mean is None
-    with pytest.raises(OptionError, match="pitch .* exceeds the clearance"):
-        peg_in_hole_experiment(AZ, "rb", GAINS["rb"], pitch=1e-3)
 
 
 def test_comparison_table_from_results():

@@ -33,7 +33,7 @@ from mmtool.cli import app
 from mmtool.emulator import plant as emu_plant
 from mmtool.emulator.experiments.bandwidth import bandwidth_experiment
 from mmtool.emulator.experiments.collision import collision_experiment
-from mmtool.emulator.experiments.peg_in_hole import peg_in_hole_experiment
+from mmtool.emulator.experiments.assembly import peg_in_hole_experiment
 from mmtool.emulator.experiments.trajectory import trajectory_experiment
 from mmtool.emulator.plant import AxisEmulator
 from mmtool.errors import ConvergenceError, DataError, InfeasibleError, UnstableError
@@ -273,7 +273,9 @@ def test_experiment_divergence_names_arch_gain_and_time(func, axis, arch, gains,
     with pytest.raises(UnstableError, match=rf"{what}: {arch} with gains {re.escape(g)} diverged at "
                                             rf"t = [\d.]+ s \(.*exceeds the physical bound.*\); retune {arch} "
                                             rf"\(mmtool tune --arch {arch}\) or check the gain signs"):
-        func(default_plant().axis(axis), arch, gains, runs=1, **kw)
+        plant = ({a: default_plant().axis(a) for a in "xyz"} if func is peg_in_hole_experiment
+                 else default_plant().axis(axis))
+        func(plant, arch, gains, runs=1, **kw)
 
 
 def test_cli_experiment_divergence_exit_3(plant_file, tmp_path):

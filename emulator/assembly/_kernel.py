@@ -76,8 +76,12 @@ def _contact(X, Y, Z, snapped, depth, clear, chamf, cx, cy, snap, tops, out):
 
 
 @njit(cache=True)
-def _spiral(t, pitch, speed, out):
-    th = math.sqrt(4.0 * math.pi * speed * max(t, 0.0) / pitch)
+def _spiral(t, pitch, speed, T, out):
+    tt = max(t, 0.0)
+    tf = tt - 2.0 * T * math.floor(tt / (2.0 * T))
+    if tf > T:
+        tf = 2.0 * T - tf
+    th = math.sqrt(4.0 * math.pi * speed * tf / pitch)
     r = pitch * th / (2.0 * math.pi)
     out[0] = r * math.cos(th)
     out[1] = r * math.sin(th)
@@ -86,7 +90,7 @@ def _spiral(t, pitch, speed, out):
 @njit(cache=True)
 def run_kernel(Kall, x0, n, dt, S, top, Fd, noise,
                blk_axis, blk_in, blk_out, blk_n, blk_b, blk_a, blk_off, nz_state,
-               micro_search, has_search, pitch, speed,
+               micro_search, has_search, pitch, speed, T,
                depth, clear, chamf, cx, cy, snap, tops, engage_z, total_z,
                ke, rom, vmax, vmM, end_stops, R, D, mu, stop_at_insert, xbound, vbound, log):
     """Run up to ``n`` controller samples; returns (samples logged, t_engage index, t_insert
@@ -143,19 +147,40 @@ def run_kernel(Kall, x0, n, dt, S, top, Fd, noise,
             _contact(X, Y, Z, snapped, depth, clear, chamf, cx, cy, snap, tops, geo)
             sup = geo[0] > 0.5
             Fz = kz * (Z - geo[1]) if (sup and Z > geo[1]) else 0.0
-        if Fz > 0.0:
+        if Fz > 0.0 and mu > 0.0:
             if not lat_on:
                 lat_on = True
                 ax_ = X
                 ay_ = Y
         else:
             lat_on = False
-        fx = geo[2] * Fz - kx * geo[4]
-        fy = geo[3] * Fz - ky * geo[5]
+        # chamfer: explicit lateral push; walls: springs of the axis's k_env anchored at the wall
+        # point (exact over the step, like the friction's tangential spring)
+        fx = geo[2] * Fz
+        fy = geo[3] * Fz
+        wx_on = geo[4] != 0.0
+        wy_on = geo[5] != 0.0
+        wx = X - geo[4]
+        wy = Y - geo[5]
         Ftx = kx * (X - ax_) if lat_on else 0.0
         Fty = ky * (Y - ay_) if lat_on else 0.0
-        F[0] = Ftx - fx
-        F[1] = Fty - fy
+        F[0] = Ftx + (kx * geo[4]) - fx
+        F[1] = Fty + (ky * geo[5]) - fy
+        nx = (1 if lat_on else 0) + (1 if wx_on else 0)
+        ny = (1 if lat_on else 0) + (1 if wy_on else 0)
+        # spring anchors: one spring at its anchor, two springs (2 k) at the mean anchor
+        if nx == 2:
+            sxa = 0.5 * (ax_ + wx)
+        elif wx_on:
+            sxa = wx
+        else:
+            sxa = ax_
+        if ny == 2:
+            sya = 0.5 * (ay_ + wy)
+        elif wy_on:
+            sya = wy
+        else:
+            sya = ay_
         F[2] = Fz
         log[k, 0] = t
         log[k, 1] = X
@@ -181,14 +206,14 @@ def run_kernel(Kall, x0, n, dt, S, top, Fd, noise,
                 return logged, k_eng, k_ins, DIVERGED, i, snaps, nsnap
         # search references
         if has_search and k_eng < 0:
-            _spiral(t, pitch, speed, sp)
+            _spiral(t, pitch, speed, T, sp)
             sx = sp[0]
             sy = sp[1]
         else:
             if not frozen:
                 frozen = True
                 if has_search:
-                    _spiral(t, pitch, speed, sp)
+                    _spiral(t, pitch, speed, T, sp)
                     fsx = sp[0]
                     fsy = sp[1]
             sx = fsx
@@ -265,18 +290,23 @@ def run_kernel(Kall, x0, n, dt, S, top, Fd, noise,
                         q_cnt[i] -= 1
             zin[24] = uM_app[0]
             zin[25] = cmda[0]
-            zin[26] = ax_
+            zin[26] = sxa
             zin[27] = fx
             zin[28] = uM_app[1]
             zin[29] = cmda[1]
-            zin[30] = ay_
+            zin[30] = sya
             zin[31] = fy
             zin[32] = uM_app[2]
             zin[33] = cmda[2]
             zin[34] = xs2
             zin[35] = 0.0
             for i in range(3):
-                c = 1 if (lat_on if i < 2 else Fz > 0.0) else 0
+                if i == 0:
+                    c = nx
+                elif i == 1:
+                    c = ny
+                else:
+                    c = 1 if Fz > 0.0 else 0
                 K = Kall[i, c, stop[i] + 1]
                 o = 8 * i
                 b = 24 + 4 * i

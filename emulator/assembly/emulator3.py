@@ -20,11 +20,12 @@ through the contact (z is the part's normal, +z down into the part):
   continuous in time, and there is no velocity sign function to chatter;
 - **chamfers** push the tool towards the opening's axis with the normal force (45 deg);
 - **walls** of the openings the tool is in push back with the lateral axis's ``k_env``
-  times the penetration.
+  times the penetration: a spring anchored at the wall point nearest to the tool (in the
+  exactly discretized step, like the tangential friction spring; both at once give 2 k_env).
 
 Numerics: each axis and mode (contact spring on/off times micro end stop free / at
 ``-rom_m`` / at ``+rom_m``) is discretized exactly (matrix exponential with the commands,
-the spring's anchor and the external lateral force held over the integration step), the
+the springs' anchors and the chamfer's lateral force held over the integration step), the
 three axes are advanced by one stacked block-diagonal product per step, and the contact
 state, the friction anchor, the chamfer and wall forces are updated at the end of every
 step (not located within it, unlike the single-axis emulator: a contact change is resolved
@@ -34,7 +35,7 @@ to one integration step).  End stops are inelastic as in the single-axis emulato
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -69,32 +70,52 @@ def check_friction(mu: Any) -> float:
 
 @dataclass(frozen=True)
 class Spiral:
-    """Archimedean spiral search ``r = pitch theta / (2 pi)`` at path speed ``speed``.
+    """Archimedean spiral search ``r = pitch theta / (2 pi)`` at path speed ``speed``, out to
+    ``r_max`` and back along itself, repeatedly.
+
+    ``theta(t) = sqrt(4 pi speed t / pitch)`` (arc length ``~ pitch theta^2 / (4 pi)``), so
+    ``r(t) = sqrt(pitch speed t / pi)``; it reaches ``r_max`` after ``T = pi r_max^2 / (pitch
+    speed)`` and then runs back to the centre in another ``T`` (time folded, ``t -> 2T - t``).
+    ``r_max`` keeps the search inside the micro's range of motion: beyond it ``xp_des`` cannot
+    be reached and a loop that re-centres the micro by the macro would chase it.
 
     Parameters
     ----------
     pitch : float
         Distance between turns [m].
     speed : float
-        Path speed [m/s] (asymptotic; ``theta(t) = sqrt(4 pi speed t / pitch)``).
+        Path speed [m/s] (asymptotic).
+    r_max : float
+        Largest radius [m].
     """
 
     pitch: float
     speed: float
+    r_max: float = 2e-3
 
     def __post_init__(self) -> None:
-        for n, v, u in (("pitch", self.pitch, "m"), ("speed", self.speed, "m/s")):
+        for n, v, u in (("pitch", self.pitch, "m"), ("speed", self.speed, "m/s"), ("r_max", self.r_max, "m")):
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise OptionError(f"spiral search {n}: must be > 0 {u}, got {v!r}")
 
+    @property
+    def period(self) -> float:
+        """Time out to ``r_max`` [s]."""
+        return math.pi * self.r_max ** 2 / (self.pitch * self.speed)
+
     def at(self, t: float) -> tuple[float, float]:
         """Lateral offset [m] at ``t`` [s] after the start of the search."""
-        th = math.sqrt(4.0 * math.pi * self.speed * max(t, 0.0) / self.pitch)
+        T = self.period
+        tt = max(t, 0.0)
+        tf = tt - 2.0 * T * math.floor(tt / (2.0 * T))
+        if tf > T:
+            tf = 2.0 * T - tf
+        th = math.sqrt(4.0 * math.pi * self.speed * tf / self.pitch)
         r = self.pitch * th / (2.0 * math.pi)
         return r * math.cos(th), r * math.sin(th)
 
     def to_dict(self) -> dict[str, float]:
-        return {"pitch": self.pitch, "speed": self.speed}
+        return {"pitch": self.pitch, "speed": self.speed, "r_max": self.r_max}
 
 
 @dataclass(frozen=True)
@@ -148,6 +169,8 @@ class _Axis:
     def __init__(self, plant: AxisPlant, config: EmulatorConfig):
         emu = AxisEmulator(plant, config)  # resolves the robot interface of the plant
         self.emu = emu
+        # two contact springs at once (friction's tangential spring and a wall): 2 k_env
+        self.emu2 = AxisEmulator(replace(plant, env=replace(plant.env, k_env=2.0 * plant.env.k_env)), config)
         self.plant = plant
         self.config = emu.config
         self.R = emu.config.robot_steps
@@ -155,11 +178,12 @@ class _Axis:
         self.h = emu.config.h
         self._K: dict[tuple[bool, int], np.ndarray] = {}
 
-    def K(self, contact: bool, stop: int) -> np.ndarray:
-        key = (contact, stop)
+    def K(self, springs: int, stop: int) -> np.ndarray:
+        """Step matrix with ``springs`` (0, 1, 2) contact springs of ``k_env`` and end stop ``stop``."""
+        key = (springs, stop)
         K = self._K.get(key)
         if K is None:
-            A, B = self.emu._continuous(contact, stop)
+            A, B = (self.emu2 if springs == 2 else self.emu)._continuous(springs > 0, stop)
             M = np.zeros((12, 12))
             M[:8, :8] = A
             M[:8, 8:11] = B
@@ -198,7 +222,7 @@ class ThreeAxisEmulator:
             raise OptionError("three-axis emulator: all axes need the same integration step")
         self.config = cfg
         self.substeps = cfg.substeps
-        self._Kall = np.array([[[ax.K(c, st) for st in (-1, 0, 1)] for c in (False, True)] for ax in self.axes])
+        self._Kall = np.array([[[ax.K(c, st) for st in (-1, 0, 1)] for c in (0, 1, 2)] for ax in self.axes])
 
     @staticmethod
     def _blocks(spec, g, dt):
@@ -310,6 +334,7 @@ class ThreeAxisEmulator:
         logged, k_eng, k_ins, status, s_ax, snaps, nsnap = run_kernel(
             self._Kall, x0, n, dt, S, float(top), np.array([Fd[a] for a in AXES]), noise, *blocks,
             micro_search, search is not None, search.pitch if search else 1.0, search.speed if search else 1.0,
+            search.period if search else 1.0,
             *geo, part.engage_depth, part.total_depth,
             np.array([a.plant.env.k_env for a in ax]), np.array([a.plant.rom_m for a in ax]),
             np.array([a.plant.v_max if cfg.velocity_limit else math.inf for a in ax]), float(cfg.macro_v_max),
@@ -317,10 +342,14 @@ class ThreeAxisEmulator:
             self.mu, bool(stop_at_insert), DIVERGENCE_POSITION_M, DIVERGENCE_VELOCITY_M_PER_S, log)
         if status != 0:
             t = (logged - 1) * dt
-            what = "diverged" if status == 1 else "got non-finite commands"
-            raise UnstableError(f"assembly ({spec.name}, axis {AXES[s_ax]}): the closed loop {what} at "
-                                f"t = {t:.4g} s; retune {spec.name} (mmtool tune --arch {spec.name} --axis "
-                                f"{AXES[s_ax]}) or check the gain signs")
+            what = (f"axis {AXES[s_ax]}: a state exceeds the physical bound (+-{DIVERGENCE_POSITION_M:g} m, "
+                    f"+-{DIVERGENCE_VELOCITY_M_PER_S:g} m/s)" if status == 1 else
+                    f"axis {AXES[s_ax]}: the controller returned non-finite commands")
+            err = UnstableError(f"assembly ({spec.name}): the closed loop diverged at t = {t:.4g} s: {what}; "
+                                f"retune {spec.name} (mmtool tune --arch {spec.name} --axis {AXES[s_ax]}) or "
+                                f"check the gain signs")
+            err.t, err.detail = t, what
+            raise err
         arr = log[:logged]
         t_eng = None if k_eng < 0 else k_eng * dt
         t_ins = None if k_ins < 0 else k_ins * dt

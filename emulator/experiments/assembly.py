@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ...errors import DataError, OptionError
+from ...errors import DataError, OptionError, UnstableError
 from ...models import AxisPlant
 from ...progress import Progress, report
 from ..assembly.emulator3 import AXES, DEFAULT_FRICTION, AssemblyRecord, Spiral, ThreeAxisEmulator, check_friction
@@ -139,8 +139,18 @@ def _run_parts(task: str, plants: Mapping[str, AxisPlant], arch: str, gains, par
         eng, ins, offs = [], [], []
         fmax = np.zeros(3)
         for j, (part, off) in enumerate(parts):
-            rec = emu.run(arch, g, part, duration=timeout, F_des={"x": 0.0, "y": 0.0, "z": F_des}, search=spiral,
-                          seed=rng)
+            if j == 0 and i == 0:
+                _check_pitch(task, spiral, part)
+            try:
+                rec = emu.run(arch, g, part, duration=timeout, F_des={"x": 0.0, "y": 0.0, "z": F_des},
+                              search=spiral, seed=rng)
+            except UnstableError as e:
+                if not hasattr(e, "t"):
+                    raise
+                gs = ", ".join(f"{k}={v:.4g}" for k, v in g["z"].items())
+                raise UnstableError(f"{task} (run {i + 1}): {arch} with gains {gs} diverged at t = {e.t:.4g} s "
+                                    f"({e.detail}); retune {arch} (mmtool tune --arch {arch}) or check the gain "
+                                    f"signs (e.g. a force gain 1/c_F that is too large)") from None
             eng.append(rec.t_engage)
             ins.append(rec.t_insert)
             offs.append(off)
@@ -156,6 +166,17 @@ def _run_parts(task: str, plants: Mapping[str, AxisPlant], arch: str, gains, par
                      "robot": {a: {"period_s": ax.R * ax.h, "delay_s": ax.D * ax.h} for a, ax in zip(AXES, emu.axes)},
                      "axis_gains": {a: dict(g[a]) for a in AXES}})
     return out, first
+
+
+def _check_pitch(task: str, spiral: Spiral, part: Part) -> None:
+    """The spiral's pitch must not exceed the capture diameter of the first opening (its
+    clearance plus chamfer, both sides), or the search could pass over it."""
+    st = part.stages[0]
+    cap = 2.0 * (st.clearance + st.chamfer)
+    if spiral.pitch > cap:
+        raise OptionError(f"{task}: spiral pitch {spiral.pitch * 1e3:g} mm exceeds the capture diameter "
+                          f"{cap * 1e3:g} mm of the {st.name} (clearance + chamfer); the search could pass it; "
+                          f"use a pitch <= {cap * 1e3:g} mm")
 
 
 def _micro_search(arch: str) -> bool:
