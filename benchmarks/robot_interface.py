@@ -1,6 +1,6 @@
 """The three architectures tuned with and without the robot interface, side by side, and run at it.
 
-For the shipped default plant (X axis, plus z for the peg-in-hole) and each interface (the
+For the shipped default plant (X axis, plus y and z for the assembly tasks) and each interface (the
 plant's declared one, then 4 ms / 8 ms and 8 ms / 16 ms period / latency), this prints per
 architecture:
 
@@ -8,7 +8,7 @@ architecture:
   bandwidth, and its delay margins and stability on the sampled loop AT the interface;
 - the design tuned WITH it: gains, bandwidth, gamma, the margins per loop;
 
-then runs every experiment (bandwidth, both collisions, trajectory, peg-in-hole; the paper's
+then runs every experiment (bandwidth, both collisions, trajectory, peg-in-hole, gear, board; the paper's
 repetitions) at that interface with the designs tuned with it, and prints the comparison
 table (unified / lf / rb), or the divergence that stopped it.  docs/tuning.md
 section 9 quotes its table.
@@ -58,7 +58,7 @@ def main() -> None:
         for arch in PAPER_NAMES:
             method = "manual" if arch == "lf" else "hinf"
             kw = {} if method == "manual" else opts
-            axes = ["x", "z"] if not args.no_experiments else ["x"]
+            axes = ["x", "y", "z"] if not args.no_experiments else ["x"]
             per = {}
             for a in axes:
                 t0 = time.perf_counter()
@@ -77,7 +77,7 @@ def main() -> None:
             continue
         plants = {a: plant.axis(a) if robots[a] is None else plant.axis(a).with_robot(robots[a].period_s,
                                                                                     robots[a].delay_s)
-                  for a in ("x", "z")}
+                  for a in ("x", "y", "z")}
         gains = {arch: {a: dict(r.gains) for a, r in per.items()} for arch, per in tuned.items()}
         t0 = time.perf_counter()
         try:
