@@ -32,7 +32,7 @@ __all__ = ["TASKS", "TRACE_DT", "DEFAULT_SPIRAL", "TRANSFER_S", "AssemblyRun", "
 #: The tasks (``mmtool experiment peg-in-hole|gear|board``).
 TASKS = ("peg-in-hole", "gear", "board")
 #: Sample interval of the stored traces [s] (the report's 3-D path and forces).
-TRACE_DT = 0.02
+TRACE_DT = 0.05
 #: The search spiral: pitch 0.5 mm (below the smallest opening's clearance diameter... see
 #: docs/experiments.md), path speed 5 mm/s (mmtool's choice; the paper gives neither).
 DEFAULT_SPIRAL = Spiral(pitch=0.5e-3, speed=5e-3)
