@@ -71,7 +71,9 @@ _API: dict[str, tuple[str, str]] = {
     "bandwidth_experiment": ("emulator.experiments.bandwidth", "bandwidth_experiment"),
     "collision_experiment": ("emulator.experiments.collision", "collision_experiment"),
     "trajectory_experiment": ("emulator.experiments.trajectory", "trajectory_experiment"),
-    "peg_in_hole_experiment": ("emulator.experiments.peg_in_hole", "peg_in_hole_experiment"),
+    "peg_in_hole_experiment": ("emulator.experiments.assembly", "peg_in_hole_experiment"),
+    "gear_experiment": ("emulator.experiments.assembly", "gear_experiment"),
+    "board_experiment": ("emulator.experiments.assembly", "board_experiment"),
     "build_report": ("reports.pdf", "build_report"),
     "run_pipeline": ("pipeline", "run_pipeline"),
     # errors

@@ -13,7 +13,8 @@ Modules (import from them directly; this package re-exports nothing):
 - :mod:`.bandwidth` -- chirp in contact, reduced-order fit, -3 dB cutoff, H1 FRF.
 - :mod:`.collision` -- collision with a surface ``gap`` away, ``F_des = 20 N`` from ``t = 0``.
 - :mod:`.trajectory` -- ``F_des`` 10 N <-> 20 N with quintic transitions, in contact.
-- :mod:`.peg_in_hole` -- ``-20 N`` in z while the lateral search spiral runs.
+- :mod:`.assembly` -- the assembly tasks peg-in-hole, gear and board on the three-axis
+  emulator (:mod:`mmtool.emulator.assembly`): spiral search under 0 N lateral force control.
 - :mod:`.comparison` -- the paper's table (values, relative improvements, ``PAPER``, CSV).
 - :mod:`.runner` -- ``run_experiments`` over experiments and architectures, ``EXPERIMENTS``,
   ``PAPER_RUNS``.
