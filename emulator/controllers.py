@@ -16,6 +16,7 @@ value per controller sample, or a callable ``f(t)``.
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any, Callable, Mapping, Sequence
 
@@ -23,8 +24,9 @@ import numpy as np
 
 from ..architectures.discrete import DiscreteController, discretize
 from ..architectures.registry import get
-from ..architectures.spec import Architecture
+from ..architectures.spec import SIGNALS, Architecture
 from ..errors import OptionError
+from .kernel import LinearProgram, block_program, player_program
 from .plant import Measurement
 
 __all__ = ["Reference", "ArchitectureController", "CommandPlayer", "make_controller"]
@@ -56,6 +58,19 @@ class Reference:
             if arr.size == 0 or not np.all(np.isfinite(arr)):
                 raise OptionError(f"reference {name}: give a non-empty array of finite values")
             self._arr = arr.tolist()
+
+    def values(self, k0: int, n: int, dt: float, t0: float = 0.0) -> np.ndarray | None:
+        """``at(k0 + i, t0 + i * dt)`` for ``i = 0 .. n - 1`` as an array (the same floats), or
+        ``None`` when an array reference is shorter than that (:meth:`at` then raises where
+        the run gets there)."""
+        if self._f is not None:
+            f = self._f
+            return np.array([float(f(t0 + i * dt)) for i in range(n)], dtype=float)
+        if self._arr is not None:
+            if k0 + n > len(self._arr):
+                return None
+            return np.array(self._arr[k0:k0 + n], dtype=float)
+        return np.full(n, self._c)
 
     def at(self, k: int, t: float) -> float:
         if self._f is not None:
@@ -107,6 +122,32 @@ class ArchitectureController:
         self._k = k + 1
         return self._rt.step(self.F_des.at(k, t), m.F, self.xp_des.at(k, t), m.xp)
 
+    def linear_program(self, n: int, dt: float, t0: float = 0.0) -> LinearProgram | None:
+        """The next ``n`` calls (at ``t = t0 + k dt``) as a :class:`~mmtool.emulator.kernel.LinearProgram`:
+        the emulator then runs them compiled, with the same results as calling this object
+        (``None``: not representable, e.g. an array reference too short for the run).  After
+        the run the controller is where ``n`` calls would have left it."""
+        k0 = self._k
+        F = self.F_des.values(k0, n, dt, t0)
+        xp = self.xp_des.values(k0, n, dt, t0)
+        if F is None or xp is None:
+            return None
+
+        def done(history: np.ndarray) -> None:
+            self._rt._z[:] = history[-1].tolist()
+            self._k = k0 + n
+
+        return block_program(self.discrete.blocks, SIGNALS, np.column_stack([F, xp]), self._rt.state, done)
+
+    def at_sample(self, history: np.ndarray, i: int) -> "ArchitectureController":
+        """A copy of this controller as it was before call ``i`` of the run whose
+        ``history`` (:class:`~mmtool.emulator.kernel.LinearProgram`) it was given, called
+        before ``done``."""
+        c = copy.deepcopy(self)
+        c._rt._z[:] = history[i].tolist()
+        c._k = self._k + i
+        return c
+
 
 class CommandPlayer:
     """Open-loop velocity commands ``u_M``, ``u_a`` [m/s]: constants, per-sample arrays or
@@ -125,6 +166,20 @@ class CommandPlayer:
         k = self._k
         self._k = k + 1
         return self.u_M.at(k, t), self.u_a.at(k, t)
+
+    def linear_program(self, n: int, dt: float, t0: float = 0.0) -> LinearProgram | None:
+        """The next ``n`` commands as a :class:`~mmtool.emulator.kernel.LinearProgram` (see
+        :meth:`ArchitectureController.linear_program`)."""
+        k0 = self._k
+        uM = self.u_M.values(k0, n, dt, t0)
+        ua = self.u_a.values(k0, n, dt, t0)
+        if uM is None or ua is None:
+            return None
+
+        def done(history: np.ndarray) -> None:
+            self._k = k0 + n
+
+        return player_program(np.column_stack([uM, ua]), done)
 
 
 def make_controller(arch: str | Architecture, gains: Mapping[str, Any], *, dt: float, F_des=0.0,

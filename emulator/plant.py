@@ -54,6 +54,11 @@ integer multiples of the integration step ``dt / substeps``).
 Open-loop runs (:meth:`AxisEmulator.run_open_loop`) are fully vectorized (a
 parallel prefix scan of the exact discrete recursion) when no event happens;
 otherwise they fall back to the stepping loop, with identical semantics.
+
+The stepping loop runs compiled (:mod:`mmtool.emulator.kernel`, numba) for the open-loop
+fallback and for every controller that describes itself as a linear program (the
+architectures' discretized blocks, command players), with the same arithmetic as the
+Python loop (:meth:`AxisEmulator._loop`), which runs any other controller callable.
 """
 
 from __future__ import annotations
@@ -440,6 +445,11 @@ class AxisEmulator:
         Sample rate, timing, sensors, limits.
     """
 
+    #: Run linear controllers (:class:`~mmtool.emulator.kernel.LinearProgram`) and the stepping
+    #: fallback of :meth:`run_open_loop` in the compiled loop (:mod:`mmtool.emulator.kernel`);
+    #: False: the Python loop :meth:`_loop`, the reference the compiled one is tested against.
+    compiled: bool = True
+
     def __init__(self, plant: AxisPlant, config: EmulatorConfig | None = None):
         self.plant = plant
         cfg = config if config is not None else EmulatorConfig()
@@ -454,6 +464,7 @@ class AxisEmulator:
         self._R = self.config.robot_steps
         self._D = self.config.delay_steps
         self._modes: dict[tuple[bool, int], _Mode] = {}
+        self._levels: tuple[np.ndarray, np.ndarray] | None = None  # the compiled loop's matrices
         self.A0, self.B0 = self._continuous(False, 0)
 
     # ------------------------------------------------------------------ model
@@ -596,11 +607,96 @@ class AxisEmulator:
         noise = self._noise(n, seed)
         if hasattr(controller, "reset"):
             controller.reset()
+        program = getattr(controller, "linear_program", None) if self.compiled else None
+        program = program(n, self.config.dt) if program is not None else None
+        if program is not None:  # its BLAS calls are single-threaded 8 x 11 products
+            return self._loop_compiled(program, n, x0, contact, stop, surface, noise, meta)
         with _one_blas_thread():
             return self._loop(controller, n, x0, contact, stop, surface, noise, meta)
 
+    def _loop_compiled(self, program, n, x0, contact, stop, surface, noise, meta) -> Recording:
+        """:meth:`_loop` compiled, for a controller given as a
+        :class:`~mmtool.emulator.kernel.LinearProgram` (same operations, same results).  The
+        emulator's first event is located here by :meth:`_step_with_events`; then the matrices
+        of every mode and level are handed to the kernel, which locates the later ones itself."""
+        from .kernel import DIVERGED, DONE, EVENT, run_kernel
+
+        cfg = self.config
+        p = self.plant
+        S, R, D = cfg.substeps, self._R, self._D
+        rom = p.rom_m
+        vmax = p.v_max if cfg.velocity_limit else math.inf
+        has_surf = surface is not None
+        xs = float(surface) if has_surf else 0.0
+        bits = cfg.event_bits
+        if self._levels is None:  # Ls[3 contact + stop + 1, j] = the mode's level j (filled on demand)
+            self._levels = (np.zeros((6, bits + 1, _NX, _NX + _NU)), np.zeros((6, bits + 1), dtype=bool))
+        Ls, filled = self._levels
+
+        def fill(c: bool, s: int, levels: range) -> None:
+            i = 3 * int(c) + s + 1
+            for j in levels:
+                if not filled[i, j]:
+                    Ls[i, j] = self._mode(c, s).level(j)
+                    filled[i, j] = True
+
+        def index(md: _Mode) -> int:
+            fill(md.contact, md.stop, range(1))
+            fill(md.contact, 0, range(1))  # its end-stop release
+            return 3 * int(md.contact) + md.stop + 1
+
+        ready = bool(filled.all())
+        mode = self._mode(contact, stop)
+        ist = np.array([0, 0, index(mode), 0, 0], dtype=np.int64)
+        fst = np.zeros(5)
+        z = np.zeros(_NX + _NU)
+        z[:_NX] = x0
+        z[_NX + 2] = xs
+        cap = D // R + 4
+        qstep = np.zeros(cap, dtype=np.int64)
+        qval = np.zeros(cap)
+        zc = np.array(program.z0, dtype=float)
+        zh = np.empty((n + 1, zc.size))
+        states = np.empty((n, _NX))
+        flags = np.empty((n, 2), dtype=np.int8)
+        meas = np.empty((n, 7))
+        cmd = np.empty((n, 4))
+        lsb = np.array([cfg.lsb_F, cfg.lsb_x, cfg.lsb_xM, cfg.lsb_v], dtype=float)
+        noise = np.ascontiguousarray(noise, dtype=float)
+        xM0 = float(x0[_XM])
+        while True:
+            code = run_kernel(ist, fst, z, Ls, ready, bits, qstep, qval, bool(program.direct), program.refs,
+                              program.in_sig, program.in_coef, program.in_nterm, program.blk_in, program.blk_out,
+                              program.blk_n, program.blk_off, program.blk_b, program.blk_a, zc, zh, noise,
+                              states, flags, meas, cmd, n, S, R, D, float(cfg.dt), float(p.env.k_env),
+                              float(rom), float(vmax), float(cfg.macro_v_max), bool(cfg.end_stops), has_surf, xs,
+                              lsb, xM0, float(DIVERGENCE_POSITION_M), float(DIVERGENCE_VELOCITY_M_PER_S))
+            if code == DONE:
+                break
+            k = int(ist[0])
+            if code == EVENT:
+                md = self._mode(bool(ist[2] // 3), int(ist[2] % 3) - 1)
+                md = self._step_with_events(z, md, has_surf, xs, cfg.end_stops, rom)
+                sub = int(ist[1]) + 1
+                ist[0], ist[1] = (k, sub) if sub < S else (k + 1, 0)
+                ist[2] = index(md)
+                if not ready:  # from now on the kernel locates the events itself
+                    for c in (False, True):
+                        for st in (-1, 0, 1):
+                            fill(c, st, range(bits + 1))
+                    ready = True
+            elif code == DIVERGED:
+                raise self._divergence_error(k * cfg.dt, z[:_NX].tolist(), xM0)
+            else:
+                uM_cmd, ua_cmd = float(fst[2]), float(fst[3])
+                raise OptionError(f"controller returned non-finite commands (u_M={uM_cmd!r}, "
+                                  f"u_a={ua_cmd!r}) at t = {k * cfg.dt:g} s; check its gains and references")
+        program.done(zh)
+        return self._recording(n, states, flags, meas[:, 1:], cmd, surface, meta)
+
     def _loop(self, controller, n, x0, contact, stop, surface, noise, meta) -> Recording:
-        """The stepping loop (kept lean: ~5 us per controller sample on one core)."""
+        """The stepping loop in Python (about 9 us per controller sample): any controller callable;
+        the reference of the compiled loop :meth:`_loop_compiled`."""
         cfg = self.config
         p = self.plant
         S, R, D = cfg.substeps, self._R, self._D
@@ -855,7 +951,15 @@ class AxisEmulator:
         if stop == 0:
             rec = self._open_loop_scan(uM, ua, n, x0, contact, surface, noise, meta)
         if rec is None:
-            rec = self._loop(_Player(uM, ua, self.config.dt), n, x0, contact, stop, surface, noise, meta)
+            from .kernel import player_program
+
+            if self.compiled:
+                rec = self._loop_compiled(player_program(np.column_stack([uM, ua])), n, x0, contact, stop,
+                                          surface, noise, meta)
+            else:
+                commands = iter(zip(uM.tolist(), ua.tolist()))
+                with _one_blas_thread():
+                    rec = self._loop(lambda t, m: next(commands), n, x0, contact, stop, surface, noise, meta)
         return rec
 
     def _applied_commands(self, uM: np.ndarray, ua: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -903,23 +1007,6 @@ class AxisEmulator:
                 raw[:, i] = np.round(raw[:, i] / q) * q
         cmd = np.column_stack([uM, ua, uM_app[0:N:S], ua_app[0:N:S]])
         return self._recording(n, states, flags, raw, cmd, surface, meta)
-
-
-class _Player:
-    """Open-loop command player used by the stepping fallback of :meth:`AxisEmulator.run_open_loop`."""
-
-    def __init__(self, uM: np.ndarray, ua: np.ndarray, dt: float):
-        self.uM = uM.tolist()
-        self.ua = ua.tolist()
-        self.k = 0
-
-    def reset(self) -> None:
-        self.k = 0
-
-    def __call__(self, t: float, m: Measurement) -> tuple[float, float]:
-        k = self.k
-        self.k = k + 1
-        return self.uM[k], self.ua[k]
 
 
 def _prefix_scan(Phi: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -197,9 +197,9 @@ def bandwidth_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
                                                     method="logarithmic"))
     out: list[BandwidthRun] = []
     frf_data: dict[str, tuple[float, ...]] = {}
+    ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)  # each run resets it
     for i, s in enumerate(seeds):
         report(progress, f"bandwidth {arch}", i, len(seeds))
-        ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)
         rec = run_checked(emu, ctrl, duration, what=f"bandwidth (seed {s})", arch=arch, gains=g, surface=surface,
                           initial=init, seed=s)
         F = rec.measured["F"]

@@ -131,9 +131,9 @@ def collision_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
     emu = AxisEmulator(plant, cfg)
     init = State(xM=0.0, xa=0.0, xp=0.0)
     out = []
+    ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)  # each run resets it
     for i, s in enumerate(seeds):
         report(progress, f"collision {arch} gap {gap * 1e3:g} mm", i, len(seeds))
-        ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)
         rec = run_checked(emu, ctrl, duration, what=f"collision (gap {gap * 1e3:g} mm, seed {s})", arch=arch, gains=g,
                           surface=gap, initial=init, seed=s)
         mt = collision_metrics(rec.t, rec.measured["F"], rec.measured["xp"], F_des=F_des,

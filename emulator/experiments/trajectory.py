@@ -111,9 +111,9 @@ def trajectory_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any],
     t = np.arange(n) * cfg.dt
     F_des = force_trajectory(t, low=low, high=high, hold=hold, transition=transition, start=start)
     out = []
+    ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)  # each run resets it
     for i, s in enumerate(seeds):
         report(progress, f"trajectory {arch}", i, len(seeds))
-        ctrl = make_controller(arch, g, dt=cfg.dt, F_des=F_des, xp_des=0.0)
         rec = run_checked(emu, ctrl, duration, what=f"trajectory (seed {s})", arch=arch, gains=g, surface=surface,
                           initial=init, seed=s)
         mt = trajectory_metrics(F_des, rec.measured["F"], rec.measured["xp"], has_xp=get_arch(arch).uses_micro)
