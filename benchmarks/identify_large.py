@@ -16,6 +16,13 @@ both.  Targets: mmtool < 5 s, faster and at least as accurate as the baseline, p
 
 Run: ``python benchmarks/identify_large.py [--samples N] [--skip-baseline]``.
 
+``--processes [--repeat 3]``: end to end, each run its own process (imports included), the
+way a user runs it: ``mmtool identify lowpass2 FILE --input u --output v --time t`` against
+the plain scipy output-error fit (:data:`BASELINE_OE`: ``pandas.read_csv``, then
+``scipy.optimize.least_squares`` over ``scipy.signal.lfilter`` of the zoh-discretized model,
+from the same start), alternating; prints each one's wall time and peak RSS (the child's
+``ru_maxrss``), best and median.
+
 Measured 2026-12-13 on the shared 2-core build machine (load average 5-6, other jobs
 running): mmtool 3.2-4.6 s with zeta free, 3.1-6.3 s with zeta fixed (about 1.3 s and
 1.7 s incl. the 0.14 s CSV load, in a quieter moment), traced peak 153-214 MiB (259 MiB); baseline 213 s
@@ -98,6 +105,65 @@ def run_baseline(path: Path) -> dict:
             "iterations": nfev[0]}
 
 
+#: The plain scipy output-error fit of ``--processes`` (run as ``python -c BASELINE_OE FILE``).
+BASELINE_OE = """
+import sys
+import numpy as np, pandas as pd, scipy.optimize, scipy.signal
+df = pd.read_csv(sys.argv[1])
+t, u, v = (df[c].to_numpy(dtype=float) for c in ("t", "u", "v"))
+dt = t[1] - t[0]
+def residual(x):
+    K, zeta, wc, off = x
+    b, a, _ = scipy.signal.cont2discrete(([K * wc * wc], [1.0, 2 * zeta * wc, wc * wc]), dt, method="zoh")
+    return scipy.signal.lfilter(np.ravel(b), a, u) + off - v
+sol = scipy.optimize.least_squares(residual, [1.0, 0.7, 2 * np.pi * 20.0, 0.0], x_scale="jac", method="lm")
+K, zeta, wc, off = sol.x
+print(f"K {K:.6g} zeta {zeta:.6g} fc {wc / (2 * np.pi):.6g} Hz, {sol.nfev} evaluations")
+"""
+
+
+def run_process(argv: list[str]) -> tuple[float, float, str]:
+    """Run ``argv`` as its own process; returns (wall [s], peak RSS [MiB], stdout)."""
+    import os
+    import subprocess
+
+    t0 = time.perf_counter()
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    out = p.stdout.read()
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode:
+        raise RuntimeError(f"{argv[:4]}... exited {p.returncode}")
+    return wall, ru.ru_maxrss / 1024, out
+
+
+def main_processes(n: int, repeat: int) -> int:
+    import os
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = make_csv(Path(tmp), n)
+        print(f"data: {n} samples, CSV {path.stat().st_size / 2**20:.1f} MiB; each run its own process; "
+              f"load {os.getloadavg()[0]:.2f}")
+        mm = [sys.executable, "-c", "from mmtool.cli import main; main()", "-q", "identify", "lowpass2",
+              str(path), "--input", "u", "--output", "v", "--time", "t"]
+        base = [sys.executable, "-c", BASELINE_OE, str(path)]
+        runs: dict[str, list[tuple[float, float]]] = {"mmtool identify lowpass2": [], "scipy output error": []}
+        lines = {}
+        for _ in range(max(1, repeat)):
+            for name, argv in (("mmtool identify lowpass2", mm), ("scipy output error", base)):
+                wall, rss, out = run_process(argv)
+                runs[name].append((wall, rss))
+                lines[name] = next((ln.strip() for ln in out.splitlines() if "K" in ln), "")
+        for name, r in runs.items():
+            walls = sorted(w for w, _ in r)
+            print(f"{name:25s}: wall best {walls[0]:.2f} s, median {walls[len(walls) // 2]:.2f} s "
+                  f"(all {', '.join(f'{w:.2f}' for w, _ in r)}); peak RSS {max(m for _, m in r):.0f} MiB; "
+                  f"{lines[name]}")
+        print(f"load at the end {os.getloadavg()[0]:.2f}")
+    return 0
+
+
 def measure(fn, *args, trace: bool = True) -> tuple[dict, float, float]:
     t0 = time.perf_counter()
     out = fn(*args)
@@ -119,7 +185,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10**6)
     ap.add_argument("--skip-baseline", action="store_true")
+    ap.add_argument("--processes", action="store_true", help="end to end, each run its own process")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
+    if args.processes:
+        return main_processes(args.samples, args.repeat)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         path = make_csv(Path(tmp), args.samples)

@@ -48,8 +48,8 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
+from ..lti.lfilter import lfilter
 from .blas import one_blas_thread
 
 __all__ = ["NoiseModel", "COVARIANCE_METHODS"]
@@ -122,9 +122,9 @@ def _autocov(v: np.ndarray, pmax: int) -> np.ndarray:
     """``sum_t v_t v_(t+k)``, ``k = 0..pmax`` (direct for few lags, else by FFT)."""
     if pmax <= 16 or v.size < 4096:
         return np.array([float(np.dot(v[:v.size - k], v[k:])) for k in range(pmax + 1)])
-    from scipy.fft import irfft, next_fast_len, rfft
+    from .fft import fast_len, irfft, rfft
 
-    nf = next_fast_len(v.size + pmax + 1, real=True)
+    nf = fast_len(v.size + pmax + 1)
     V = rfft(v, nf)
     return irfft(V.real ** 2 + V.imag ** 2, nf)[:pmax + 1]
 

@@ -117,8 +117,6 @@ def frf(u: np.ndarray, y: np.ndarray, *, dt: float, nperseg: int | None = None,
     -------
     FrfResult
     """
-    import scipy.signal
-
     where = name or "frf"
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -144,14 +142,9 @@ def frf(u: np.ndarray, y: np.ndarray, *, dt: float, nperseg: int | None = None,
     noverlap = int(round(overlap * nperseg))
     if noverlap >= nperseg:
         noverlap = nperseg - 1
-    kw = dict(fs=1.0 / dt, window=window, nperseg=nperseg, noverlap=noverlap,
-              detrend=False if detrend == "none" else detrend)
-    try:
-        f, Puu = scipy.signal.welch(u, **kw)
-        _, Pyy = scipy.signal.welch(y, **kw)
-        _, Puy = scipy.signal.csd(u, y, **kw)  # conj(U) Y
-    except ValueError as e:
-        raise OptionError(f"window: {e}") from None
+    win = _window(window, nperseg)
+    f = np.fft.rfftfreq(nperseg, dt)
+    Puu, Pyy, Puy = _welch_spectra(u, y, win, nperseg - noverlap, detrend)
     with np.errstate(divide="ignore", invalid="ignore"):
         H = np.where(Puu > 0, Puy / Puu, np.nan + 0j)
         coh = np.where((Puu > 0) & (Pyy > 0), np.abs(Puy) ** 2 / (Puu * Pyy), 0.0)
@@ -159,6 +152,43 @@ def frf(u: np.ndarray, y: np.ndarray, *, dt: float, nperseg: int | None = None,
     n_avg = 1 + (n - nperseg) // (nperseg - noverlap)
     return FrfResult(f_hz=_ro(f), H=_ro(H), coherence=_ro(coh), dt=float(dt), nperseg=nperseg,
                      n_averages=int(n_avg), window=str(window), name=name)
+
+
+def _window(window: str, nperseg: int) -> np.ndarray:
+    """The periodic (DFT-even) window of ``nperseg`` samples, as :func:`scipy.signal.get_window`
+    gives it; ``"hann"`` is computed here (the identification need not import scipy.signal)."""
+    if window == "hann":
+        return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nperseg) / nperseg)
+    import scipy.signal
+
+    try:
+        return np.asarray(scipy.signal.get_window(window, nperseg), dtype=float)
+    except ValueError as e:
+        raise OptionError(f"window: {e}") from None
+
+
+def _welch_spectra(u: np.ndarray, y: np.ndarray, win: np.ndarray, step: int,
+                   detrend: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Welch averages ``mean |U|^2``, ``mean |Y|^2``, ``mean conj(U) Y`` over the windowed,
+    detrended segments ``[i step, i step + nperseg)`` (the segments and the one-sided spectra of
+    :func:`scipy.signal.csd`; the common density scale cancels in H1 and the coherence, so it is
+    left out).  Each segment's FFT is computed once for all three."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    nper = win.size
+    out = []
+    for x in (u, y):
+        seg = sliding_window_view(x, nper)[::step]
+        if detrend == "constant":
+            seg = seg - seg.mean(axis=1, keepdims=True)
+        elif detrend == "linear":
+            t = np.arange(nper) - 0.5 * (nper - 1)
+            seg = seg - seg.mean(axis=1, keepdims=True)
+            seg = seg - np.outer(seg @ t / (t @ t), t)
+        out.append(np.fft.rfft(seg * win, axis=1))
+    U, Y = out
+    return (np.mean(U.real ** 2 + U.imag ** 2, axis=0), np.mean(Y.real ** 2 + Y.imag ** 2, axis=0),
+            np.mean(np.conj(U) * Y, axis=0))
 
 
 def _num_den(model: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -187,18 +217,51 @@ def model_response(model: Any, f_hz: np.ndarray, *, dt: float | None = None,
     discretized the same way (what an FRF of sampled data estimates); ``intersample="none"``
     or ``dt=None`` gives ``G(j 2 pi f)``.
     """
-    import scipy.signal
-
     if intersample not in ("zoh", "foh", "none"):
         raise OptionError(f"intersample: unknown {intersample!r}; use 'zoh', 'foh' or 'none'")
     num, den = _num_den(model)
     f_hz = np.asarray(f_hz, dtype=float)
     if dt is None or intersample == "none":
         return tf_freqresp(num, den, 2.0 * np.pi * f_hz)
+    if intersample == "zoh":
+        return _zoh_response(num, den, f_hz, dt)
+    import scipy.signal
+
     numd, dend, _ = scipy.signal.cont2discrete((num, den), dt, method=intersample)
     z = np.exp(2j * np.pi * f_hz * dt)
     numd = np.atleast_1d(np.squeeze(numd))
     return np.polyval(numd, z) / np.polyval(dend, z)
+
+
+def _zoh_response(num: np.ndarray, den: np.ndarray, f_hz: np.ndarray, dt: float) -> np.ndarray:
+    """``C (z I - Phi)^-1 Gamma + D`` at ``z = exp(j 2 pi f dt)``: the zero-order-hold
+    equivalent of ``num(s)/den(s)`` (controllable canonical form, exact ``Phi, Gamma``),
+    evaluated in state space (the polynomials of :func:`scipy.signal.cont2discrete` give the
+    same response up to round-off)."""
+    from ..lti.hold import zoh
+
+    num = np.trim_zeros(np.asarray(num, dtype=float), "f")
+    den = np.trim_zeros(np.asarray(den, dtype=float), "f")
+    if den.size == 0 or num.size > den.size:
+        raise OptionError("model: need a proper transfer function (deg num <= deg den, den != 0)")
+    num, den = num / den[0], den / den[0]
+    n = den.size - 1
+    c = np.zeros(n + 1)
+    if num.size:
+        c[n + 1 - num.size:] = num
+    if n == 0:
+        return np.full(f_hz.shape, c[0], dtype=complex)
+    A = np.zeros((n, n))
+    A[:-1, 1:] = np.eye(n - 1)
+    A[-1, :] = -den[:0:-1]
+    B = np.zeros((n, 1))
+    B[-1, 0] = 1.0
+    C = (c[1:] - c[0] * den[1:])[::-1]
+    Phi, Gam = zoh(A, B, dt)
+    z = np.exp(2j * np.pi * f_hz * dt)
+    M = z[:, None, None] * np.eye(n) - Phi
+    x = np.linalg.solve(M, np.broadcast_to(Gam.astype(complex), (z.size, n, 1)))
+    return (x[:, :, 0] @ C) + c[0]
 
 
 @dataclass(frozen=True)

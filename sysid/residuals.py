@@ -100,15 +100,15 @@ class ResidualAnalysis:
 
 def _spectra(a: np.ndarray, b: np.ndarray, K: int):
     """Real FFTs of ``a`` and ``b`` zero padded to a fast length >= ``N + K + 1``."""
-    from scipy.fft import next_fast_len, rfft
+    from .fft import fast_len, rfft
 
-    nf = next_fast_len(a.size + K + 1, real=True)
+    nf = fast_len(a.size + K + 1)
     return rfft(a, nf), rfft(b, nf), nf
 
 
 def _lags(A: np.ndarray, B: np.ndarray, nf: int, K: int) -> np.ndarray:
     """``c(tau) = sum_t a_t b_(t+tau)``, ``tau = -K..K``, from the spectra of :func:`_spectra`."""
-    from scipy.fft import irfft
+    from .fft import irfft
 
     c = irfft(np.conj(A) * B, nf)
     return np.r_[c[nf - K:], c[:K + 1]] if K > 0 else c[:1]

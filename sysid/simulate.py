@@ -17,8 +17,8 @@ convention as :func:`scipy.signal.lsim` (``interp=False`` for zoh, ``True`` for 
 The discretization is exact: ``Phi = expm(A dt)`` and the hold integrals come from one
 matrix exponential of an augmented matrix (Franklin, Powell & Workman, *Digital Control
 of Dynamic Systems*, 3rd ed., sections 6.3-6.4).  The discrete system is applied with
-:func:`scipy.signal.lfilter` (a compiled O(N) recursion), so 10^6 samples take
-milliseconds; no N x N matrix is ever formed.
+:func:`mmtool.lti.lfilter.lfilter` (the compiled O(N) recursion of :func:`scipy.signal.lfilter`,
+the same arithmetic), so 10^6 samples take milliseconds; no N x N matrix is ever formed.
 
 Numerical structure: orders 1-2 run as one direct-form filter.  From order 3 on, a
 direct-form polynomial with poles clustered near ``z = 1`` loses about
@@ -35,10 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from ..errors import DataError, OptionError
 from ..lti.hold import zoh
+from ..lti.lfilter import lfilter
 from .blas import one_blas_thread
 
 __all__ = ["INTERSAMPLE", "DiscreteFilter", "apply_bank", "check_intersample", "discretize_ss",
@@ -80,8 +80,8 @@ class DiscreteFilter:
         if self.modal is not None and u.shape[0]:
             return _apply_modal(self.modal, u)
         if self.zi_u0 is None or len(self.a) == 1 or u.shape[0] == 0:
-            return scipy.signal.lfilter(self.b, self.a, u)
-        y, _ = scipy.signal.lfilter(self.b, self.a, u, zi=self.zi_u0 * u[0])
+            return lfilter(self.b, self.a, u)
+        y, _ = lfilter(self.b, self.a, u, zi=self.zi_u0 * u[0])
         return y
 
 
@@ -121,8 +121,8 @@ def apply_bank(filters, u: np.ndarray, which=None) -> list[np.ndarray]:
         delta = np.zeros(N)
         delta[0] = 1.0
     for s, (_, a, _) in enumerate(ref):
-        w = scipy.signal.lfilter([1.0], a, u)
-        h = scipy.signal.lfilter([1.0], a, delta) if need_free else None
+        w = lfilter([1.0], a, u)
+        h = lfilter([1.0], a, delta) if need_free else None
         for j, f in enumerate(sel):
             b, _, zi = f.modal[1][s]
             y = outs[j]
@@ -143,9 +143,9 @@ def _apply_modal(modal: tuple, u: np.ndarray) -> np.ndarray:
     y = d * u
     for b, a, zi in sections:
         if zi is None:
-            y = y + scipy.signal.lfilter(b, a, u)
+            y = y + lfilter(b, a, u)
         else:
-            y = y + scipy.signal.lfilter(b, a, u, zi=zi * u[0])[0]
+            y = y + lfilter(b, a, u, zi=zi * u[0])[0]
     return y
 
 

@@ -1,0 +1,86 @@
+"""``lfilter``: the difference equation ``a[0] y[k] + a[1] y[k-1] + ... = b[0] x[k] + ...``
+of :func:`scipy.signal.lfilter` for one real sequence, compiled (numba).
+
+The same direct form II transposed with the same operations in the same order as
+SciPy's, so the results are identical to the bit (``tests/test_lfilter.py``):
+
+    y[k]      = z[0] + (b[0] / a[0]) x[k]
+    z[i]      = z[i+1] + x[k] (b[i+1] / a[0]) - y[k] (a[i+1] / a[0])
+    z[n-1]    = x[k] (b[n] / a[0]) - y[k] (a[n] / a[0])
+
+It exists so that the identification does not import :mod:`scipy.signal`, whose import
+costs about a second (``docs/identification.md``, section on speed); the kernel is
+compiled on first use and cached on disk.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import OptionError
+
+__all__ = ["lfilter"]
+
+_KERNEL = None
+
+
+def _df2t(b, a, x, z, y):
+    n = b.shape[0] - 1
+    a0 = a[0]
+    for k in range(x.shape[0]):
+        xk = x[k]
+        if n > 0:
+            yk = z[0] + b[0] / a0 * xk
+            for i in range(n - 1):
+                z[i] = z[i + 1] + xk * (b[i + 1] / a0) - yk * (a[i + 1] / a0)
+            z[n - 1] = xk * (b[n] / a0) - yk * (a[n] / a0)
+        else:
+            yk = xk * (b[0] / a0)
+        y[k] = yk
+
+
+def _kernel():
+    global _KERNEL
+    if _KERNEL is None:
+        import numba
+
+        _KERNEL = numba.njit(cache=True, nogil=True)(_df2t)
+    return _KERNEL
+
+
+def lfilter(b, a, x, zi=None):
+    """Filter the 1-D sequence ``x`` with ``b(z^-1) / a(z^-1)`` (as :func:`scipy.signal.lfilter`).
+
+    Parameters
+    ----------
+    b, a : array_like
+        Numerator and denominator coefficients in powers of ``z^-1`` (``a[0] != 0``; the
+        shorter is padded with zeros).
+    x : array_like, shape (N,)
+        Input samples.
+    zi : array_like, optional
+        Initial state, ``max(len(a), len(b)) - 1`` values.
+
+    Returns
+    -------
+    y : ndarray, shape (N,)
+        Output; with ``zi`` the tuple ``(y, zf)``, ``zf`` the final state.
+    """
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    a = np.atleast_1d(np.asarray(a, dtype=float))
+    if b.ndim != 1 or a.ndim != 1 or b.size == 0 or a.size == 0:
+        raise OptionError("lfilter: b and a must be non-empty 1-D coefficient sequences")
+    if a[0] == 0.0:
+        raise OptionError("lfilter: a[0] must be non-zero (it normalizes the difference equation)")
+    m = max(a.size, b.size)
+    if a.size < m:
+        a = np.concatenate([a, np.zeros(m - a.size)])
+    if b.size < m:
+        b = np.concatenate([b, np.zeros(m - b.size)])
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != 1:
+        raise OptionError(f"lfilter: x must be 1-D, got shape {x.shape}")
+    z = np.zeros(m - 1) if zi is None else np.array(zi, dtype=float).reshape(m - 1)
+    y = np.empty_like(x)
+    _kernel()(b, a, x, z, y)
+    return y if zi is None else (y, z)
