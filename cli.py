@@ -940,7 +940,9 @@ def run_cmd(
     out: Path = typer.Option(..., "--out", help="Output folder: plant.json, identify.json, tune_<arch>.json, "
                              "experiments.json, comparison.csv, report.pdf."),
     quick: bool = typer.Option(False, "--quick", help="Reduced settings (smoke test; not the paper's settings)."),
-    jobs: int = typer.Option(1, "--jobs", "-j", help="Parallel identification processes (0: one per CPU)."),
+    jobs: int = typer.Option(0, "--jobs", "-j", help="Parallel processes (default 0: one per CPU): the "
+                             "identification, the tunes, and each architecture's experiments once it is tuned; "
+                             "1: one after the other (same results)."),
     axis: str = typer.Option("x", "--axis", help="Axis tuned and used by bandwidth/collision/trajectory."),
     lf_method: str = typer.Option("manual", "--lf-method", help="manual (the paper's recipe) | hinf."),
     no_experiments: bool = typer.Option(False, "--no-experiments", help="Identify, tune and report only."),

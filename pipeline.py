@@ -90,6 +90,24 @@ class RunResult:
                 "checks_failed": self.checks_failed, "pages": self.pages, "notes": list(self.notes)}
 
 
+def _tune_task(plant, arch: str, axis: str, method: str, opts: dict[str, Any]) -> dict[str, Any]:
+    """One tune in a worker process of :func:`run_pipeline` (``jobs > 1``): its result's dict."""
+    from .tuning.tune import tune
+
+    return tune(plant, arch=arch, axis=axis, method=method, **({} if method == "manual" else opts)).to_dict()
+
+
+def _experiments_task(plants, arch: str, gains: dict[str, Any], kinds, axis: str, runs: int | None, seed: int,
+                      quick: bool) -> dict[str, dict[str, Any]]:
+    """One architecture's experiments in a worker process of :func:`run_pipeline` (``jobs > 1``);
+    the same results as its part of one :func:`run_experiments` call over all architectures."""
+    from .emulator.experiments.common import DEFAULT_CONFIG
+    from .emulator.experiments.runner import run_experiments
+
+    return run_experiments(plants, {arch: gains}, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
+                           config=DEFAULT_CONFIG)["results"]
+
+
 def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, quick: bool = False,
                  jobs: int = 1, axis: str = "x", seed: int = 0, lf_method: str = "manual",
                  experiments: Sequence[str] | None = None, runs: int | None = None,
@@ -107,7 +125,10 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     quick : bool
         Reduced settings for tests (see the module docstring).
     jobs : int
-        Worker processes of the identification (0: one per CPU).
+        Worker processes (0: one per CPU): the identification's; with ``jobs > 1`` the tunes
+        (architecture x axis) run in parallel too, and each architecture's experiments start
+        as soon as its tunes are done, while the others are still tuned (results identical to
+        ``jobs = 1``; ``seconds["experiments"]`` is then the time after the last tune).
     axis : str
         Axis of the tuning and of the bandwidth, collision and trajectory experiments.
     seed : int
@@ -138,6 +159,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                            write_experiments, write_identify_results, write_tune)
     from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.assembly import TASKS
+    from .emulator.experiments.comparison import comparison_table
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
     from .io import atomic_write_text
     from .reports.pdf import build_report
@@ -215,36 +237,65 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     opts = dict(starts=n_starts, warm_starts=1 if quick else 3, rel_tol=0.25 if quick else 0.01, seed=seed)
     tunes: dict[str, dict[str, Any]] = {}
     tune_docs = []
-    for arch in PAPER_NAMES:
-        method = lf_method if arch == "lf" else "hinf"
-        per = {}
-        for a in tune_axes:
-            report(progress, f"tune {arch} axis {a}", 0, None)
-            r = tune(plant, arch=arch, axis=a, method=method, progress=progress,
-                     **({} if method == "manual" else opts))
-            per[a] = r.to_dict()
-            report(progress, f"tune {arch} axis {a}", 1, 1)
-        tunes[arch] = per
-        write_tune(wrote(f"tune_{arch}.json"), per, arch=arch, method=method)
-        tune_docs.extend(read_tune(files[f"tune_{arch}.json"]).results.values())
-    seconds["tune"] = time.perf_counter() - t0
+    plants = {a: plant.axis(a) for a in plant.axes}
+    n_runs = runs if runs is not None else (1 if quick else None)
+    workers = (os.cpu_count() or 1) if jobs == 0 else jobs
+    pool = None
+    if workers > 1:  # tunes, then each architecture's experiments as soon as its tunes are done
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers)
+        tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf", opts)
+                     for arch in PAPER_NAMES for a in tune_axes}
+    exp_jobs: dict[str, Any] = {}
+    try:
+        for arch in PAPER_NAMES:
+            method = lf_method if arch == "lf" else "hinf"
+            per = {}
+            for a in tune_axes:
+                report(progress, f"tune {arch} axis {a}", 0, None)
+                if pool is not None:
+                    per[a] = tune_jobs[(arch, a)].result()
+                else:
+                    r = tune(plant, arch=arch, axis=a, method=method, progress=progress,
+                             **({} if method == "manual" else opts))
+                    per[a] = r.to_dict()
+                report(progress, f"tune {arch} axis {a}", 1, 1)
+            tunes[arch] = per
+            write_tune(wrote(f"tune_{arch}.json"), per, arch=arch, method=method)
+            tune_docs.extend(read_tune(files[f"tune_{arch}.json"]).results.values())
+            if pool is not None and kinds:
+                g = read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants))
+                exp_jobs[arch] = pool.submit(_experiments_task, plants, arch, g, kinds, axis, n_runs, seed, quick)
+        seconds["tune"] = time.perf_counter() - t0
+
+        # ---- experiments (jobs > 1: started above, each as soon as its architecture is tuned)
+        if kinds:
+            t0 = time.perf_counter()
+            if pool is not None:
+                merged: dict[str, dict[str, Any]] = {}
+                for arch in PAPER_NAMES:
+                    report(progress, f"experiments {arch}", 0, 1)
+                    for key, per_arch in exp_jobs[arch].result().items():
+                        merged.setdefault(key, {}).update(per_arch)
+                    report(progress, f"experiments {arch}", 1, 1)
+                res = {"results": merged, "table": comparison_table(merged)}
+            else:
+                gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in PAPER_NAMES}
+                res = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=n_runs, seed=seed, quick=quick,
+                                      config=DEFAULT_CONFIG, progress=progress)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
     if lf_method == "manual":
         notes.append("lf tuned by the paper's manual recipe (the paper's comparison); --lf-method hinf for H-infinity")
     if quick:
         notes.append(f"quick: {n_starts} start(s) per H-infinity solve, weight-loop tolerance 25 %"
                      + (", one run per experiment, shortened experiments" if kinds else "")
                      + (", no assembly tasks" if experiments is None else "") + ": not the paper's settings")
-
-    # ---- experiments
     exp_doc = None
     cutoffs: dict[str, float | None] = {}
     if kinds:
-        t0 = time.perf_counter()
-        plants = {a: plant.axis(a) for a in plant.axes}
-        gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in PAPER_NAMES}
-        n_runs = runs if runs is not None else (1 if quick else None)
-        res = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=n_runs, seed=seed, quick=quick,
-                              config=DEFAULT_CONFIG, progress=progress)
         table = res["table"]
         write_experiments(wrote("experiments.json"),
                           experiment="all" if set(kinds) == set(EXPERIMENTS) else ",".join(kinds),

@@ -4,6 +4,14 @@ Makes the identification recordings of the default plant (axis x: 9 positions, 2
 with :func:`mmtool.emulator.recordings.make_identification_recordings` in a temporary folder,
 then identifies them.  Also checks that both runs give the same plant.
 Run: ``.venv/bin/python benchmarks/bench_manifest.py [AXES]`` (e.g. ``x,y,z``).
+
+``.venv/bin/python benchmarks/bench_manifest.py --run [MANIFEST]``: ``mmtool run`` on the
+shipped manifest (default ``data/default/manifest.toml``), each its own process: ``--jobs 1``
+(everything one after the other: the baseline, same run) and the default ``--jobs 0`` (one
+process per CPU); prints each phase's time (``identify``, ``tune``, ``experiments``,
+``report``; with jobs > 1 the experiments overlap the tuning and ``experiments`` is the time
+after the last tune), the total wall time of the process (imports and the emulator's JIT
+load or compile included) and whether both give the same tune and experiment results.
 """
 
 from __future__ import annotations
@@ -40,5 +48,45 @@ def main(axes: str = "x") -> None:
               f"{sum(c.passed for c in res.checks)} of {len(res.checks)}")
 
 
+def main_run(manifest: str) -> None:
+    import json
+    import os
+    import re
+    import subprocess
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items() if k not in ("seconds", "plant", "gains_files")}
+        if isinstance(d, list):
+            return [strip(v) for v in d]
+        return d
+
+    with tempfile.TemporaryDirectory() as d:
+        docs = {}
+        print(f"mmtool run {manifest}; load average {os.getloadavg()[0]:.2f} at the start")
+        for jobs in ("1", "0"):
+            out = Path(d) / f"jobs{jobs}"
+            t0 = time.perf_counter()
+            p = subprocess.run([sys.executable, "-c", "from mmtool.cli import main; main()", "run", manifest,
+                                "--out", str(out), "--jobs", jobs, "--quiet"], capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if p.returncode:
+                raise SystemExit(f"mmtool run --jobs {jobs} failed ({p.returncode}): {p.stderr[-2000:]}")
+            m = re.search(r"identify ([\d.]+) s, tune ([\d.]+) s, experiments ([\d.]+) s, report ([\d.]+) s",
+                          p.stdout)
+            phases = ", ".join(f"{k} {v} s" for k, v in zip(("identify", "tune", "experiments", "report"),
+                                                         m.groups())) if m else "(no phase times)"
+            label = "--jobs 1 (baseline)" if jobs == "1" else "--jobs 0 (default)"
+            print(f"  {label:20s}: total {wall:6.1f} s wall; {phases}")
+            docs[jobs] = {n: strip(json.loads((out / n).read_text())) for n in
+                          ("tune_unified.json", "tune_lf.json", "tune_rb.json", "experiments.json")}
+        print(f"  same tune and experiment results: {docs['1'] == docs['0']}; load average "
+              f"{os.getloadavg()[0]:.2f} at the end")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "x")
+    if len(sys.argv) > 1 and sys.argv[1] == "--run":
+        main_run(sys.argv[2] if len(sys.argv) > 2 else
+                 str(Path(__file__).resolve().parents[1] / "data" / "default" / "manifest.toml"))
+    else:
+        main(sys.argv[1] if len(sys.argv) > 1 else "x")

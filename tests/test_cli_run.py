@@ -118,3 +118,27 @@ def test_run_errors(tmp_path, args, code, message):
     res = runner.invoke(app, ["run", *args, "--out", str(tmp_path / "o"), "-q"])
     assert res.exit_code == code, res.output
     assert message in res.output and "Traceback" not in res.output
+
+
+@pytest.mark.slow
+def test_parallel_jobs_give_the_results_of_one_job(tmp_path):
+    # jobs > 1: tunes in worker processes, each architecture's experiments as soon as it is tuned
+    docs = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"j{jobs}"
+        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("collision",))
+        assert set(res.seconds) == {"identify", "tune", "experiments", "report"}
+        docs[jobs] = {name: _without(json.loads((out / name).read_text()), ("seconds", "plant", "gains_files"))
+                      for name in ("tune_unified.json", "tune_lf.json", "tune_rb.json", "experiments.json")}
+        docs[jobs]["comparison.csv"] = (out / "comparison.csv").read_text()
+    for name in docs[1]:
+        assert docs[1][name] == docs[2][name], name
+
+
+def _without(d, keys):
+    """``d`` without the (timing, path) entries ``keys`` at any depth."""
+    if isinstance(d, dict):
+        return {k: _without(v, keys) for k, v in d.items() if k not in keys}
+    if isinstance(d, list):
+        return [_without(v, keys) for v in d]
+    return d
