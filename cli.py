@@ -635,6 +635,8 @@ def tune_cmd(
                                                      help="Delay margin the macro loop must keep on the sampled "
                                                           "loop [s] (default: one robot period; the micro loop: "
                                                           "one controller period)."),
+    jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for the starts of each H-infinity "
+                             "solve (0: one per CPU); the result does not depend on it."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
@@ -656,6 +658,8 @@ def tune_cmd(
         raise OptionError(f"--export-rate: must be a sample rate > 0 Hz, got {export_rate:g}")
     if starts < 1:
         raise OptionError(f"--starts: need at least 1 start, got {starts}")
+    if jobs < 0:
+        raise OptionError(f"--jobs: give a number of worker processes >= 1, or 0 for one per CPU; got {jobs}")
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
     _check_mat(mat_out)
@@ -673,7 +677,7 @@ def tune_cmd(
                               wco_x_hz=wco_x_hz, export_rate_hz=export_rate, starts=starts,
                               rel_tol=tol, seed=seed, K_hf_F=k_hf_f, min_delay_margin=min_delay_margin,
                               robot=plant.axis(a).robot if overridden else None, robot_source=ROBOT_SOURCE,
-                              progress=progress)
+                              jobs=jobs, progress=progress)
     if json_out is not None:
         write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
     if mat_out is not None:
@@ -764,6 +768,8 @@ def hinfstruct_cmd(
     abscissa_max: float = typer.Option(-1e-3, "--abscissa-max",
                                        help="Required closed-loop spectral abscissa [1/s] (< 0)."),
     max_iter: int = typer.Option(1000, "--max-iter", help="BFGS iterations per start."),
+    jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for the starts (0: one per CPU); "
+                             "the result does not depend on it."),
 ) -> None:
     """Static output feedback H-infinity synthesis u = K y for one problem of a COMPleib-style file."""
     from .errors import OptionError
@@ -775,6 +781,8 @@ def hinfstruct_cmd(
         raise OptionError(f"--starts={starts}: need at least 1 start")
     if max_iter < 1:
         raise OptionError(f"--max-iter={max_iter}: need at least 1 iteration")
+    if jobs < 0:
+        raise OptionError(f"--jobs={jobs}: give a number of worker processes >= 1, or 0 for one per CPU")
     if not abscissa_max < 0:
         raise OptionError(f"--abscissa-max={abscissa_max}: the stability margin must be negative, e.g. -1e-3")
     probs = load_sof_problems(read_json(problems, "problems file"), source=str(problems))
@@ -784,7 +792,7 @@ def hinfstruct_cmd(
     ctrl = pr.controller()
     with progress_renderer() as progress:
         r = hinfstruct(pr.plant(), ctrl, starts=starts, seed=seed, abscissa_max=abscissa_max,
-                       max_iter=max_iter, progress=progress)
+                       max_iter=max_iter, jobs=jobs, progress=progress)
     K = ctrl.placements[0][0].matrix(r.values)
     out = {"problem": problem, "gamma": r.gamma, "K": K.tolist(), "stable": r.stable,
            "seconds": r.seconds, "published": dict(pr.published), "abscissa": r.abscissa,

@@ -197,6 +197,17 @@ def test_warm_start_determinism_and_userblock():
     assert ru.gamma == pytest.approx(warm.gamma, rel=1e-6)
 
 
+def test_parallel_starts_give_the_serial_result():
+    """jobs only spreads the starts over processes: every start and the pick are the same."""
+    gp, ctrl = siso_plant(), pdt1_controller(T_fixed=False)
+    r1 = hinfstruct(gp, ctrl, starts=4, seed=3, jobs=1)
+    r2 = hinfstruct(gp, ctrl, starts=4, seed=3, jobs=2)
+    assert r1.values == r2.values and r1.gamma == r2.gamma and r1.starts == r2.starts
+    assert r1.iterations == r2.iterations and r1.message == r2.message
+    with pytest.raises(OptionError, match="jobs"):
+        hinfstruct(gp, ctrl, starts=2, jobs=-1)
+
+
 def test_pid_loop_with_bounds_and_worst_case_over_models():
     """Two plants (gain 4 and 8): the worst case is the max, no lower than either single design."""
     gpa = siso_plant(G=4 / ((s + 1) * (0.5 * s + 1) * (0.1 * s + 1)))

@@ -73,6 +73,39 @@ def test_weight_loop_rb_brackets_gamma_one_and_is_verified_by_the_exact_norm():
     assert all(h["retried"] for h in infeasible)  # every rejection was re-checked
 
 
+def test_secant_trial_stays_inside_the_bracket_and_closes_it():
+    from mmtool.tuning.weightloop import _next_trial
+
+    tol = 0.01
+    tau = math.log1p(tol)
+    # a linear gamma(log w) with the level at 100: the trial is a quarter tolerance below it
+    lo, hi = 50.0, 200.0
+    g = lambda w: 1.0 + 0.5 * math.log(w / 100.0)  # noqa: E731
+    t = _next_trial(lo, hi, g(lo), g(hi), tol)
+    assert t == pytest.approx(100.0 * math.exp(-0.25 * tau), rel=1e-9)
+    # level just above lo: one tolerance above lo (an infeasible outcome ends the search)
+    t = _next_trial(99.9, 200.0, g(99.9), g(200.0), tol)
+    assert t == pytest.approx(99.9 * (1 + tol), rel=1e-6)
+    # a bracket narrower than two tolerances: the trial is within one of both ends
+    lo, hi = 99.5, 101.0
+    t = _next_trial(lo, hi, g(lo), g(hi), tol)
+    assert hi / (1 + tol) <= t * (1 + 1e-12) and t <= lo * (1 + tol) * (1 + 1e-12)
+    # far from the secant's reach, the 5 % guard keeps the bracket shrinking
+    g_hi = 0.9 + 0.1 * math.log(1e4) / 0.1  # the secant's level at log w = 0.1, inside the 5 % guard
+    t = _next_trial(1.0, 1e4, 0.9, g_hi, tol)
+    assert math.log(t) == pytest.approx(0.05 * math.log(1e4), rel=1e-9)
+    # no usable gamma at hi (no stabilizing design, or refused for the delay margin): bisection
+    assert _next_trial(10.0, 40.0, 0.5, math.inf, tol) == pytest.approx(20.0)
+    assert _next_trial(10.0, 40.0, 0.5, 0.9, tol) == pytest.approx(20.0)
+
+
+def test_weight_loop_with_two_jobs_is_the_serial_result():
+    ws = paper_weights()
+    r1 = weight_loop([AX], "rb", ws, rel_tol=0.05, starts=2, warm_starts=2, jobs=1)
+    r2 = weight_loop([AX], "rb", ws, rel_tol=0.05, starts=2, warm_starts=2, jobs=2)
+    assert r1.theta == r2.theta and r1.wco_F == r2.wco_F and r1.history == r2.history
+
+
 def test_manual_lf_recipe_meets_its_overshoot_targets_and_says_so():
     r = tune(PLANT, arch="lf", method="manual")
     gains, d = r.gains, r.to_dict()

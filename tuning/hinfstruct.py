@@ -78,7 +78,7 @@ from .hinfnorm import hinf_norm
 from .polish import minimax_sqp
 from .transform import BoundedTransform
 
-__all__ = ["HinfstructResult", "hinfstruct"]
+__all__ = ["HinfstructResult", "hinfstruct", "resolve_jobs"]
 
 
 @dataclass(frozen=True)
@@ -164,6 +164,8 @@ class _Problem:
         self.parts = [p.partition() for p in plants]
         self.funcs = []
         self.shapes = []
+        self._buffers = []
+        self._arg = np.zeros(nf)
         for parts in self.parts:
             Acl, Bcl, Ccl, Dcl = closed_loop(parts, K)
             mats = [ca.SX(M) for M in (Acl, Bcl, Ccl, Dcl)]
@@ -171,13 +173,22 @@ class _Problem:
             jac = ca.jacobian(vec, xs)
             self.funcs.append(ca.Function("cl", [xs], [vec, jac]))
             self.shapes.append([M.shape for M in mats])
+            # dense outputs written straight into numpy arrays (casadi's FunctionBuffer): converting
+            # the DM results element by element cost more than evaluating them
+            dense = ca.Function("cl_dense", [xs], [ca.densify(vec), ca.densify(jac)])
+            buf, run = dense.buffer()
+            out_vec, out_jac = np.zeros(vec.shape[0]), np.zeros((nf, vec.shape[0]))
+            buf.set_arg(0, memoryview(self._arg))
+            buf.set_res(0, memoryview(out_vec))
+            buf.set_res(1, memoryview(out_jac))  # column-major (nvec x nf) = row-major (nf x nvec)
+            self._buffers.append((dense, buf, run, out_vec, out_jac))
 
     def matrices(self, v: np.ndarray) -> list[tuple[list[np.ndarray], np.ndarray]]:
         out = []
-        for f, shapes in zip(self.funcs, self.shapes):
-            vec, jac = f(v)
-            vec = np.asarray(vec).ravel()
-            jac = np.asarray(jac)
+        self._arg[:] = v
+        for (_, _, run, out_vec, out_jac), shapes in zip(self._buffers, self.shapes):
+            run()
+            vec, jac = out_vec.copy(), out_jac.T.copy()
             mats, off = [], 0
             for r, c in shapes:
                 mats.append(vec[off:off + r * c].reshape(c, r).T)  # casadi vec is column-major
@@ -327,7 +338,7 @@ def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -ma
 def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller: Controller, *,
                starts: int = 8, seed: int = 0, abscissa_max: float = -0.05,
                init: Mapping[str, float] | None = None, max_iter: int = 200,
-               spread: float = 1.0, ftol: float = 1e-8, progress=None) -> HinfstructResult:
+               spread: float = 1.0, ftol: float = 1e-8, jobs: int = 1, progress=None) -> HinfstructResult:
     """Tune a fixed-structure controller: minimize the worst-case ``||T_zw||_inf`` over plants.
 
     Parameters
@@ -353,6 +364,9 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         relative for the others).
     ftol : float, keyword-only
         Relative decrease over 8 iterations below which a start stops.
+    jobs : int, keyword-only
+        Worker processes for the starts (``0``: one per CPU; forked, so only where the
+        platform forks).  The result does not depend on it.
     progress : callable, optional
         ``progress("hinfstruct start", k, starts)``: ``k = 0`` before the first start, then
         after every start (:mod:`mmtool.progress`).
@@ -403,8 +417,7 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         finals = []
         best_alpha = math.inf
         report(progress, "hinfstruct start", 0, starts)
-        for k, xs in enumerate(xstarts):
-            out = _solve_one(prob, tr, xs, abscissa_max, max_iter, ftol)
+        for k, out in enumerate(_run_starts(prob, tr, xstarts, abscissa_max, max_iter, ftol, jobs)):
             finals.append(out[1])
             best_alpha = min(best_alpha, out[2]["alpha"])
             if out[1] < (best[1] if best else math.inf):
@@ -431,6 +444,68 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
                             peak_hz=float(norms[k].peak_hz), iterations=iters,
                             seconds=time.perf_counter() - t0, message=msg, starts=tuple(finals),
                             controller=controller)
+
+
+#: The problem the forked workers of :func:`_run_starts` solve (set in the parent just before
+#: the fork, inherited by the children; never pickled).
+_WORK: tuple | None = None
+
+
+def _start(k: int):
+    """One start in a worker process: ``_solve_one`` on start ``k`` of :data:`_WORK`, one BLAS thread
+    (as in the parent, :func:`hinfstruct`)."""
+    from threadpoolctl import threadpool_limits
+
+    prob, tr, xstarts, amax, max_iter, ftol = _WORK
+    with threadpool_limits(limits=1):
+        x, f, st, iters, msg = _solve_one(prob, tr, xstarts[k], amax, max_iter, ftol)
+    return x, f, {"alpha": st["alpha"]}, iters, msg
+
+
+def _run_starts(prob: _Problem, tr: BoundedTransform, xstarts: Sequence[np.ndarray], amax: float,
+                max_iter: int, ftol: float, jobs: int):
+    """``_solve_one`` of every start, in order; over ``jobs`` forked processes when ``jobs > 1``.
+
+    Every start is a deterministic function of its start point (drawn beforehand from the
+    seed), so the results, and the start :func:`hinfstruct` picks (the first best), do not
+    depend on ``jobs``.  Yields ``(x, f, {"alpha": ...}, iterations, message)`` per start.
+    """
+    global _WORK
+    n = len(xstarts)
+    jobs = min(resolve_jobs(jobs), n)
+    if jobs <= 1 or not _can_fork():
+        for xs in xstarts:
+            x, f, st, iters, msg = _solve_one(prob, tr, xs, amax, max_iter, ftol)
+            yield x, f, {"alpha": st["alpha"]}, iters, msg
+        return
+    import multiprocessing
+
+    _WORK = (prob, tr, list(xstarts), amax, max_iter, ftol)
+    try:
+        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+            yield from pool.imap(_start, range(n), chunksize=1)
+    finally:
+        _WORK = None
+
+
+def resolve_jobs(jobs: int) -> int:
+    """Worker processes for ``jobs`` (``0``: one per CPU available to this process)."""
+    import os
+
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 0:
+        raise OptionError(f"jobs={jobs!r}: give a number of worker processes >= 1, or 0 for one per CPU")
+    if jobs == 0:
+        try:
+            return max(len(os.sched_getaffinity(0)), 1)
+        except AttributeError:  # pragma: no cover - not Linux
+            return max(os.cpu_count() or 1, 1)
+    return jobs
+
+
+def _can_fork() -> bool:
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods()
 
 
 class _nullctx:

@@ -212,7 +212,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
          warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01, K_hf_F: float | None = None,
          weights: WeightSet | None = None, robot: RobotInterface | None = None, robot_source: str = "options",
          controller_rate_hz: float | None = None, min_delay_margin: float | None = None,
-         model_interface: bool = True, progress=None) -> TuneResult:
+         model_interface: bool = True, jobs: int = 1, progress=None) -> TuneResult:
     """Tune ``arch`` on one axis of ``plant`` (``docs/tuning.md``).
 
     Parameters
@@ -258,6 +258,9 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         ``True`` (default): the synthesis model has the interface's command delays
         (docs/tuning.md section 9); ``False``: the continuous model without them (the
         margins are still taken at the interface, and not required).
+    jobs : int
+        Worker processes for the starts of every H-infinity solve (``0``: one per CPU); the
+        result does not depend on it.
     progress : callable, optional
         Progress callback.
 
@@ -323,7 +326,8 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     pade_err = None
     for attempt in range(3):
         design = _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts,
-                         warm_starts, seed, rel_tol, lag, shortfall if required is not None else None, progress)
+                         warm_starts, seed, rel_tol, lag, shortfall if required is not None else None, jobs,
+                         progress)
         margins = margins_of(design[0], True)
         if lag is None:
             break
@@ -381,7 +385,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
 
 def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts, warm_starts,
-            seed, rel_tol, lag, shortfall, progress):
+            seed, rel_tol, lag, shortfall, jobs, progress):
     """One design on the model with the command delays ``lag``: ``(gains, wco_F [rad/s] or None,
     the weights it is judged by, weight-loop history, notes)``.  ``shortfall(gains) -> None | str``
     is the delay-margin requirement (``None``: none)."""
@@ -401,7 +405,7 @@ def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, a
     wl = weight_loop(axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
                      starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, lag=lag,
                      accept=None if shortfall is None else (lambda th: shortfall(spec.gains_from_values(th))),
-                     progress=progress)
+                     jobs=jobs, progress=progress)
     gains = spec.gains_from_values(wl.theta)
     if wl.hit_upper:
         notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "

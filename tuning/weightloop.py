@@ -76,7 +76,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 physical_signs: bool = False, abscissa_max: float = -0.05, starts: int = 8,
                 warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01,
                 wco_range_hz: tuple[float, float] = (0.01, 2000.0), wco_start_hz: float = 1.0,
-                max_iter: int = 200, lag=None, accept=None, progress=None) -> WeightLoopResult:
+                max_iter: int = 200, lag=None, accept=None, jobs: int = 1, progress=None) -> WeightLoopResult:
     """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bisection on ``log w_co,F``).
 
     Parameters
@@ -110,6 +110,9 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     accept : callable, optional
         ``accept(theta) -> None | str``: a further requirement on a solve's design (the
         delay margin); a string says why it misses, and the point counts as infeasible.
+    jobs : int
+        Worker processes for each solve's starts (``0``: one per CPU); the result does not
+        depend on it (:func:`~mmtool.tuning.hinfstruct.hinfstruct`).
     progress : callable, optional
         ``progress("weight loop <arch>", done, total)`` before the first solve and after every
         solve, ``total`` the most solves the search can take (its expansion and bisection
@@ -164,7 +167,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
             ctrl = controller_structure(arch, physical_signs=physical_signs, init=init)
             try:
                 r = hinfstruct(gps if len(gps) > 1 else gps[0], ctrl, starts=n_starts, seed=s + 7919 * j,
-                               abscissa_max=abscissa_max, max_iter=max_iter, progress=progress)
+                               abscissa_max=abscissa_max, max_iter=max_iter, jobs=jobs, progress=progress)
             except UnstableError:
                 continue
             ok = r.stable and r.margin_met
@@ -199,7 +202,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         return g, th, feas
 
     w = min(max(_TWO_PI * wco_start_hz, w_min), w_max)
-    n_bisect = _bisections(4.0, rel_tol)
+    n_bisect = 4 * _bisections(4.0, rel_tol)  # at worst three secant steps per bisection
     left = max(_expansions(w, w_max), _expansions(w, w_min)) + n_bisect
     report(progress, stage, 0, 1 + left)
     g, th, feas = point(w, [(None, starts)], left=left)
@@ -242,21 +245,65 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 f"(smaller K_lf, or K_hf,F F_ref/F_norm well below 1), the stability margin "
                 f"(--abscissa), or allow free signs")
     hit_upper = hi is None
+    slow = 0  # safeguard: after three secant steps in a row that did not halve the bracket, a bisection
+    kept = {"lo": 1.0, "hi": 1.0}  # Illinois: an end kept twice in a row counts half as far from 1
+    moved = None
     while hi is not None and hi / lo > 1.0 + rel_tol:
-        mid = math.sqrt(lo * hi)
+        width = math.log(hi / lo)
+        bisect = slow >= 3
+        g_lo, g_hi = 1.0 - (1.0 - cache[lo][0]) * kept["lo"], 1.0 + (cache[hi][0] - 1.0) * kept["hi"]
+        mid = math.sqrt(lo * hi) if bisect else _next_trial(lo, hi, g_lo, g_hi, rel_tol)
         rech = [(cache[lo][1], starts)] + ([(cache[hi][1], 1)] if cache[hi][1] is not None else [])
         g, thm, fm = point(mid, [(cache[lo][1], warm_starts)], recheck=rech,
-                           left=_bisections(math.sqrt(hi / lo), rel_tol))
+                           left=4 * _bisections(math.sqrt(hi / lo), rel_tol))
+        end = "lo" if fm else "hi"
         if fm:
             lo = mid
         else:
             hi = mid
+        other = "hi" if end == "lo" else "lo"
+        kept[end] = 1.0
+        if moved == end:
+            kept[other] *= 0.5
+        moved = end
+        slow = 0 if bisect or math.log(hi / lo) <= 0.5 * width else slow + 1
     report(progress, stage, len(history), len(history))
     g, th, feas, gs, ab = cache[lo]
     assert feas and th is not None
     return WeightLoopResult(theta=th, gamma=g, wco_F=lo, weights=weights.with_wco(lo),
                             history=tuple(history), hit_upper=hit_upper,
                             seconds=time.perf_counter() - t0, gammas=gs, abscissa=ab)
+
+
+def _next_trial(lo: float, hi: float, g_lo: float, g_hi: float, rel_tol: float) -> float:
+    """Next ``w_co,F`` [rad/s] to solve inside the bracket ``(lo, hi)``: a safeguarded secant on ``gamma = 1``.
+
+    ``gamma(log w_co,F)`` is smooth near the level (the weights scale with ``w_co,F``), so the
+    secant through the bracket ends (``g_lo < 1 <= g_hi``; the caller halves the distance from 1
+    of an end kept twice in a row, the Illinois rule) estimates the level ``r`` well.  The
+    trial is put a quarter tolerance below ``r`` (on the feasible side, so the result ends close
+    to the level), kept at least 5 % of the bracket (in log) from either end, so the bracket
+    shrinks in any case.  When ``lo`` is already within half a tolerance of ``r``, or ``hi``
+    within one, the trial is one tolerance from that end, and in a bracket narrower than two
+    tolerances within one of both: one outcome of that solve (either, in the narrow bracket)
+    ends the search (the bracket is then at most ``1 + rel_tol`` wide).  Where the secant does not apply
+    (``g_hi`` infinite or ``< 1``: no stabilizing design, or one refused for the delay margin)
+    the trial is the geometric midpoint, as in a bisection.
+    """
+    L, U = math.log(lo), math.log(hi)
+    tau = math.log1p(rel_tol) * (1.0 - 1e-9)
+    if not (math.isfinite(g_hi) and math.isfinite(g_lo) and g_hi >= 1.0 > g_lo):
+        return math.sqrt(lo * hi)
+    r = L + (1.0 - g_lo) / (g_hi - g_lo) * (U - L)
+    t = r - 0.25 * tau
+    if U - L <= 2.0 * tau:  # nearly closed: a trial within one tolerance of both ends closes it either way
+        return math.exp(min(max(t, U - tau), L + tau))
+    if t - L <= 0.25 * tau:
+        return math.exp(L + tau)
+    if U - t <= tau:
+        return math.exp(U - tau)
+    guard = 0.05 * (U - L)
+    return math.exp(min(max(t, L + guard), U - guard))
 
 
 def _expansions(w: float, limit: float) -> int:
