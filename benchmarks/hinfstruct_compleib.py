@@ -10,7 +10,16 @@ Part 2: the case of the tuning weight loop: a ~10-state plant, 5 parameters
 (two gains + PDT1), one cold multistart solve and warm-started re-solves after a
 small change of the plant, next to Nelder-Mead warm-started from the same point.
 
-Run: ``.venv/bin/python benchmarks/hinfstruct_compleib.py [--starts 8] [--problems AC2,HE4]``.
+Part 0 (``--cli``): ``mmtool hinfstruct FILE --problem P`` end to end in a fresh process, from
+this tree (``--jobs``) and from a baseline revision (``git archive``, :mod:`benchmarks._baseline`)
+in the same run: wall seconds and gamma of both.  Target (issue "Tuning in seconds"): HE4 in
+10 s or less with gamma 22.84 or better, and no problem's gamma worse than the baseline's.
+Baseline, main 522d187, 8 starts, seed 0 (CLI wall seconds at load ~3-5, gamma):
+AC2 4.8 s 0.111489, HE1 4.9 s 0.153821, AC15 9.0 s 15.1687, REA1 4.5 s 0.897242,
+HE4 88.2 s 22.8382 (28.6 s on an idle machine, the issue), HF2D11 42.9 s 76961.2.
+
+Run: ``.venv/bin/python benchmarks/hinfstruct_compleib.py [--starts 8] [--problems AC2,HE4]
+[--cli [--jobs 0] [--baseline-rev 522d187]]``.
 """
 
 from __future__ import annotations
@@ -129,12 +138,39 @@ def part2() -> None:
           f"{(time.perf_counter() - t0) / 200 * 1e3:.2f} ms")
 
 
+def part0(only: list[str] | None, jobs: int, rev: str) -> None:
+    from _baseline import checkout, load, run_cli
+
+    base = checkout(rev)
+    names = [n for n in read_json(FILE)["problems"] if not only or n in only]
+    print(f"mmtool hinfstruct (8 starts, seed 0): this tree with --jobs {jobs} against {rev}, same run")
+    hdr = f"{'problem':8} {'load':>5} {'new [s]':>8} {'base [s]':>8} {'speedup':>7} {'new gamma':>12} {'base gamma':>12} {'ratio':>10}"
+    print(hdr)
+    print("-" * len(hdr))
+    for name in names:
+        args = ["hinfstruct", str(FILE), "--problem", name]
+        ld = load()
+        t_new, d_new = run_cli(None, args + ["--jobs", str(jobs)])
+        t_base, d_base = run_cli(base, args)
+        print(f"{name:8} {ld:>5} {t_new:8.2f} {t_base:8.2f} {t_base / t_new:6.1f}x {d_new['gamma']:12.7g} "
+              f"{d_base['gamma']:12.7g} {d_new['gamma'] / d_base['gamma']:10.7f}", flush=True)
+    print("ratio: new gamma / baseline gamma (<= 1: as good or better)\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--starts", type=int, default=8)
     ap.add_argument("--problems", type=str, default="")
     ap.add_argument("--skip-weightloop", action="store_true")
+    ap.add_argument("--cli", action="store_true", help="part 0 only: the CLI against the baseline revision")
+    ap.add_argument("--jobs", type=int, default=0)
+    ap.add_argument("--baseline-rev", default="522d187")
     a = ap.parse_args()
+    if a.cli:
+        if not FILE.is_file():
+            raise SystemExit(f"{FILE} is absent")
+        part0([p for p in a.problems.split(",") if p] or None, a.jobs, a.baseline_rev)
+        return
     if FILE.is_file():
         part1(a.starts, [p for p in a.problems.split(",") if p] or None)
     else:

@@ -1,55 +1,82 @@
-"""Speed of the full weight loop per architecture on the shipped default plant (X axis).
+"""Speed and quality of ``mmtool tune`` on the shipped default plant (X axis), next to a baseline revision.
 
-Prints, per architecture: wall seconds, achieved w_co,F, gamma, bandwidth and the number of
-hinfstruct solves; the baseline from the same run is one hinfstruct solve (8 starts) of the
-unified problem at the final w_co,F, so the loop's cost can be read as "solves per loop".
-Target: < 60 s per architecture.
+Every case runs ``mmtool tune PLANT --arch A --axis x --json`` end to end in a fresh process,
+once from the tree this benchmark imports and once from the baseline revision (``git archive``
+into a temporary directory, :mod:`benchmarks._baseline`), alternately, in the same run; it
+prints wall seconds, w_co,F, gamma, bandwidth and the number of weight-loop solves of both,
+and the changes.  Cases: ``unified``, ``lf``, ``rb`` on ``data/default/source_plant.json``,
+and ``robust``: unified ``--robust`` over the 18 models (9 positions x 2 flexures) of
+``data/default/truth.json``.
 
-    .venv/bin/python benchmarks/tune_speed.py [--arch unified lf rb] [--manual]
+Targets (issue "Tuning in seconds"): unified and lf <= 10 s, rb <= 2 s, robust <= 60 s, with
+w_co,F and gamma no more than 0.5 % worse and the bandwidth within 1 %.
+
+Baseline, main 522d187 (before the change), measured with this benchmark's commands (load in
+brackets; the machine has 2 cores shared with other sessions):
+
+=========  =======  ==========  ========  =========  ======
+case       seconds  w_co,F Hz   gamma     bw Hz      solves
+=========  =======  ==========  ========  =========  ======
+unified    64       120.62      0.99738   28.679     11      (the lead, load 0.3; 73.6 s at load 1.9)
+lf         59.6     56.21       0.99937   4.531      --      (load ~1.5)
+rb         10.2     14.28       0.99877   1.5218     11      (load 1.7)
+robust     see the docstring of the commit / docs/tuning.md
+=========  =======  ==========  ========  =========  ======
+
+    .venv/bin/python benchmarks/tune_speed.py [--cases unified lf rb robust] [--jobs 0]
+        [--baseline-rev 522d187] [--no-baseline]
 """
 
 from __future__ import annotations
 
 import argparse
-import math
-import time
 
-from mmtool.models import default_plant
-from mmtool.tuning.synthesis import controller_structure, generalized_plant
-from mmtool.tuning.hinfstruct import hinfstruct
-from mmtool.tuning.tune import tune
+from _baseline import ROOT, checkout, load, run_cli
+
+PLANT = ROOT / "data" / "default" / "source_plant.json"
+TRUTH = ROOT / "data" / "default" / "truth.json"
+CASES = {"unified": (PLANT, ["--arch", "unified"]), "lf": (PLANT, ["--arch", "lf"]),
+         "rb": (PLANT, ["--arch", "rb"]), "robust": (TRUTH, ["--arch", "unified", "--robust"])}
+TARGET_S = {"unified": 10.0, "lf": 10.0, "rb": 2.0, "robust": 60.0}
+
+
+def _row(d: dict) -> dict:
+    x = d["axes"]["x"] if "axes" in d else d
+    return {"wco": x["wco_F_hz"], "gamma": x["gamma"], "bw": x["bandwidth_hz"], "solves": len(x["history"]),
+            "stable": x["stable"]}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--arch", nargs="+", default=["unified", "lf", "rb"])
-    ap.add_argument("--manual", action="store_true", help="also time the manual lf recipe")
-    args = ap.parse_args()
-    plant = default_plant()
-    print(f"{'arch':8s} {'method':6s} {'seconds':>8s} {'wco_F_hz':>9s} {'gamma':>7s} {'bw_hz':>7s} {'solves':>6s}")
-    rows = {}
-    for arch in args.arch:
-        t = time.perf_counter()
-        r = tune(plant, arch=arch)
-        sec = time.perf_counter() - t
-        rows[arch] = r
-        print(f"{arch:8s} {'hinf':6s} {sec:8.1f} {r.wco_F_hz:9.3f} {r.gamma:7.4f} {r.bandwidth_hz:7.3f} "
-              f"{len(r.history):6d}", flush=True)
-    if args.manual:
-        t = time.perf_counter()
-        r = tune(plant, arch="lf", method="manual")
-        print(f"{'lf':8s} {'manual':6s} {time.perf_counter() - t:8.1f} {'-':>9s} {'-':>7s} "
-              f"{r.bandwidth_hz:7.3f} {'-':>6s}")
-    # baseline: one 8-start solve of the unified problem at its final crossover
-    ax = plant.axis("x")
-    w = 2 * math.pi * (rows["unified"].wco_F_hz if "unified" in rows else 120.0)
-    from mmtool.tuning.weights import paper_weights
-
-    gp = generalized_plant(ax, "unified", paper_weights(wco_F=w))
-    t = time.perf_counter()
-    b = hinfstruct(gp, controller_structure("unified"), starts=8, seed=0)
-    print(f"baseline: one hinfstruct solve (unified, 8 cold starts, w_co,F = {w / 2 / math.pi:.2f} Hz): "
-          f"{time.perf_counter() - t:.1f} s, gamma {b.gamma:.4f}")
+    ap.add_argument("--cases", nargs="+", default=["unified", "lf", "rb", "robust"], choices=list(CASES))
+    ap.add_argument("--jobs", type=int, default=0, help="--jobs of the new tree (the baseline has none)")
+    ap.add_argument("--baseline-rev", default="522d187")
+    ap.add_argument("--no-baseline", action="store_true")
+    a = ap.parse_args()
+    base = None if a.no_baseline else checkout(a.baseline_rev)
+    print(f"mmtool tune, X axis; new: this tree (--jobs {a.jobs}); baseline: {a.baseline_rev}")
+    hdr = (f"{'case':8} {'tree':8} {'load':>5} {'seconds':>8} {'target':>6} {'wco_F_hz':>9} {'gamma':>8} "
+           f"{'bw_hz':>8} {'solves':>6} {'stable':>6}")
+    print(hdr)
+    print("-" * len(hdr))
+    for case in a.cases:
+        plant, opts = CASES[case]
+        args = ["tune", str(plant), *opts, "--axis", "x", "-q"]
+        rows = {}
+        runs = [("new", None, args + ["--jobs", str(a.jobs)])] + ([] if base is None else [("baseline", base, args)])
+        for tree, path, argv in runs:
+            ld = load()
+            sec, d = run_cli(path, argv)
+            r = rows[tree] = dict(_row(d), sec=sec)
+            print(f"{case:8} {tree:8} {ld:>5} {sec:8.1f} {TARGET_S[case]:6.0f} {r['wco']:9.3f} {r['gamma']:8.5f} "
+                  f"{r['bw']:8.4f} {r['solves']:6d} {str(r['stable']):>6}", flush=True)
+        if "baseline" in rows:
+            n, b = rows["new"], rows["baseline"]
+            print(f"{case:8} {'change':8} {'':>5} {b['sec'] / n['sec']:7.1f}x {'':6} "
+                  f"{100 * (n['wco'] / b['wco'] - 1):+8.2f}% {100 * (n['gamma'] / b['gamma'] - 1):+7.3f}% "
+                  f"{100 * (n['bw'] / b['bw'] - 1):+7.2f}%", flush=True)
+    print("w_co,F / gamma / bandwidth changes in %: new against baseline (w_co,F higher is better, "
+          "gamma lower is better at the same w_co,F; the weight loop reports the last w_co,F with gamma < 1)")
 
 
 if __name__ == "__main__":

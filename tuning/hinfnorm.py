@@ -107,7 +107,8 @@ def spectral_abscissa(A: Any) -> float:
     return float(np.max(np.linalg.eigvals(A).real))
 
 
-def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True) -> NormResult:
+def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True,
+              abscissa: float | None = None) -> NormResult:
     """Exact H-infinity (L-infinity) norm of a continuous-time system and its peak frequency.
 
     Parameters
@@ -118,6 +119,9 @@ def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True) -> Norm
         Relative accuracy of the norm, ``0 <= tol < 1`` (SLICOT AB13DD's ``TOL``).
     equilibrate : bool, keyword-only
         Let AB13DD balance the system first (recommended).
+    abscissa : float, optional, keyword-only
+        The spectral abscissa of ``A`` [1/s] when the caller has it already (the optimizer's
+        inner loop): it is not computed again.
 
     Returns
     -------
@@ -138,7 +142,7 @@ def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True) -> Norm
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(C))
             and np.all(np.isfinite(D))):
         raise DataError("state-space matrices contain NaN or inf; the norm is undefined")
-    alpha = spectral_abscissa(A)
+    alpha = spectral_abscissa(A) if abscissa is None else float(abscissa)
     stable = bool(alpha < 0)
     if m == 0 or p == 0:
         return NormResult(0.0, 0.0, 0.0, stable, alpha)

@@ -197,16 +197,6 @@ class _Problem:
         return out
 
 
-def _norm_grad(mats: list[np.ndarray]) -> tuple[float, float, np.ndarray | None]:
-    """Exact norm, peak frequency [rad/s] and d sigma_max / d(vec of A, B, C, D) at the peak."""
-    A, B, C, D = mats
-    r = hinf_norm((A, B, C, D), tol=1e-8)
-    g, w = r.gamma, r.peak_w
-    if not math.isfinite(g):
-        return g, w, None
-    return g, w, sigma_max_grad(mats, w)[1]
-
-
 class _Objective:
     """phase 1: max abscissa; phase 2: max_i gamma_i + mu * max(0, alpha - abscissa_max)."""
 
@@ -220,16 +210,16 @@ class _Objective:
         v, dv = self.tr.to_v(x)
         self.evals += 1
         res = self.prob.matrices(v)
-        alphas, agrads = [], []
+        alphas, Gs = [], []
         for mats, jac in res:
             a, G = abscissa_grad(mats[0])
-            nA = mats[0].size
-            full = np.zeros(jac.shape[0])
-            full[:nA] = G.T.ravel()
             alphas.append(a)
-            agrads.append((full @ jac) * dv)
+            Gs.append(G)
         k = int(np.argmax(alphas))
-        st = {"v": v, "alpha": alphas[k], "galpha": agrads[k], "res": res, "dv": dv}
+        jac = res[k][1]  # the gradient of the worst plant's abscissa only: the others are not used
+        full = np.zeros(jac.shape[0])
+        full[:Gs[k].size] = Gs[k].T.ravel()
+        st = {"v": v, "alpha": alphas[k], "alphas": alphas, "galpha": (full @ jac) * dv, "res": res, "dv": dv}
         return st
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, dict[str, Any]]:
@@ -238,16 +228,17 @@ class _Objective:
             return st["alpha"], st["galpha"], st
         if not math.isfinite(st["alpha"]) or st["alpha"] >= -1e-9:
             return math.inf, np.zeros_like(x), st
-        gams, grads, peaks = [], [], []
-        for mats, jac in st["res"]:
-            g, w, gv = _norm_grad(mats)
-            if gv is None:
+        gams, peaks = [], []
+        for (mats, _), a in zip(st["res"], st["alphas"]):
+            r = hinf_norm(tuple(mats), tol=1e-8, abscissa=a)
+            if not math.isfinite(r.gamma):
                 return math.inf, np.zeros_like(x), st
-            gams.append(g)
-            grads.append((gv @ jac) * st["dv"])
-            peaks.append(w)
+            gams.append(r.gamma)
+            peaks.append(r.peak_w)
         k = int(np.argmax(gams))
-        f, grad = gams[k], grads[k]
+        # the subgradient of the worst plant's norm only (the others are not used)
+        mats, jac = st["res"][k]
+        f, grad = gams[k], (sigma_max_grad(mats, peaks[k])[1] @ jac) * st["dv"]
         st.update(gammas=gams, peak_w=peaks[k])
         viol = st["alpha"] - self.amax
         if viol > 0:
