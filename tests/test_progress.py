@@ -10,7 +10,7 @@ from mmtool.cli import app, progress_renderer
 from mmtool.contract import save_plant
 from mmtool.models import default_plant
 from mmtool.tuning.tune import tune
-from mmtool.tuning.weightloop import _bisections, _expansions
+from mmtool.tuning.weightloop import _bisections, _expansions, _search_bound
 
 runner = CliRunner()
 
@@ -40,7 +40,7 @@ def test_a_tune_reports_the_weight_loop_with_its_bound_and_every_hinfstruct_star
     totals = [t for _, t in loop]
     assert totals == sorted(totals, reverse=True)  # a bound that only tightens
     assert totals[0] == 1 + max(_expansions(2 * math.pi, 2 * math.pi * 2000.0),
-                                _expansions(2 * math.pi, 2 * math.pi * 0.01)) + _bisections(4.0, 0.05)
+                                _expansions(2 * math.pi, 2 * math.pi * 0.01)) + _search_bound(4.0, 0.05)
     # every hinfstruct solve reports 0, 1, ..., k of its k starts (k = 3 cold, 2 warm, 1 upper-end re-check)
     runs = _runs([(d, t) for s, d, t in calls if s == "hinfstruct start"])
     assert len(runs) >= n
@@ -55,6 +55,9 @@ def test_weight_loop_bounds_count_the_solves_of_its_search():
     assert _expansions(w, w / 4) == 1 and _expansions(w, w / 5) == 2
     assert _bisections(4.0, 0.01) == 8  # 4 ** (1/2**7) = 1.0109 > 1.01 >= 4 ** (1/2**8)
     assert _bisections(4.0, 3.0) == 0 and _bisections(4.0, 2.0) == 1
+    # the secant search: at most four solves per halving of the bracket, fewer after slow steps
+    assert _search_bound(4.0, 0.01) == 32 and _search_bound(4.0, 0.01, slow=2) == 30
+    assert _search_bound(1.005, 0.01) == 0
 
 
 def _bars(text):

@@ -3,9 +3,10 @@
 H-infinity method (``docs/tuning.md`` sections 2-3; paper section "Controller Synthesis"):
 raise the force-weight crossover ``w_co,F`` until the best achievable
 ``gamma = ||T_{r -> [p_F, p_x, p_v]}||_inf`` reaches 1, and report the last
-``w_co,F`` with ``gamma < 1`` and its gains.  The search is a bisection on
+``w_co,F`` with ``gamma < 1`` and its gains.  The search runs on
 ``log w_co,F``: expand by a factor 4 from 1 Hz to bracket ``gamma = 1``, then
-halve the bracket (in log) until it is narrower than ``rel_tol``.  Every solve
+shrink the bracket by a safeguarded secant (:func:`_next_trial`) until it is
+narrower than ``rel_tol``.  Every solve
 is warm-started from the best feasible design found so far (the lower end of
 the bracket).  The best gamma of a non-convex problem need not be monotonic in
 ``w_co,F`` and a local optimizer can miss it, so before a point is declared
@@ -77,7 +78,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01,
                 wco_range_hz: tuple[float, float] = (0.01, 2000.0), wco_start_hz: float = 1.0,
                 max_iter: int = 200, lag=None, accept=None, jobs: int = 1, progress=None) -> WeightLoopResult:
-    """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bisection on ``log w_co,F``).
+    """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bracket and secant on ``log w_co,F``).
 
     Parameters
     ----------
@@ -115,7 +116,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         depend on it (:func:`~mmtool.tuning.hinfstruct.hinfstruct`).
     progress : callable, optional
         ``progress("weight loop <arch>", done, total)`` before the first solve and after every
-        solve, ``total`` the most solves the search can take (its expansion and bisection
+        solve, ``total`` the most solves the search can take (its expansion and secant
         bounds, tightened as the bracket is found), and ``(n, n)`` when it ends; every solve's
         :func:`~mmtool.tuning.hinfstruct.hinfstruct` reports its starts (``"hinfstruct start"``).
 
@@ -202,7 +203,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         return g, th, feas
 
     w = min(max(_TWO_PI * wco_start_hz, w_min), w_max)
-    n_bisect = 4 * _bisections(4.0, rel_tol)  # at worst three secant steps per bisection
+    n_bisect = _search_bound(4.0, rel_tol)
     left = max(_expansions(w, w_max), _expansions(w, w_min)) + n_bisect
     report(progress, stage, 0, 1 + left)
     g, th, feas = point(w, [(None, starts)], left=left)
@@ -255,7 +256,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         mid = math.sqrt(lo * hi) if bisect else _next_trial(lo, hi, g_lo, g_hi, rel_tol)
         rech = [(cache[lo][1], starts)] + ([(cache[hi][1], 1)] if cache[hi][1] is not None else [])
         g, thm, fm = point(mid, [(cache[lo][1], warm_starts)], recheck=rech,
-                           left=4 * _bisections(math.sqrt(hi / lo), rel_tol))
+                           left=_search_bound(hi / lo, rel_tol, slow) - 1)
         end = "lo" if fm else "hi"
         if fm:
             lo = mid
@@ -313,6 +314,13 @@ def _expansions(w: float, limit: float) -> int:
         w = min(w * 4.0, limit) if limit > w else max(w / 4.0, limit)
         n += 1
     return n
+
+
+def _search_bound(ratio: float, rel_tol: float, slow: int = 0) -> int:
+    """Most solves the secant search needs to bring ``hi / lo = ratio`` to ``<= 1 + rel_tol``, after
+    ``slow`` secant steps in a row that did not halve the bracket: within every ``4 - slow`` steps
+    one halves it (at the latest the bisection after three slow steps), so ``4`` per halving."""
+    return 4 * _bisections(ratio, rel_tol) - slow if ratio > 1.0 + rel_tol else 0
 
 
 def _bisections(ratio: float, rel_tol: float) -> int:
