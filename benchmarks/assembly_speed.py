@@ -12,8 +12,8 @@ Printed, from the same run:
 - the first call (import of the compiled loop: numba compiles it, or loads it from its cache,
   ``cache=True``; both counted) and the best of ``--repeat`` steady calls, as simulated seconds
   per wall-clock second (real-time factor);
-- the baseline: the single-axis emulator (``AxisEmulator.run``, one axis, its Python
-  stepping loop) on the z axis for the same duration with the same controller, its real-time
+- the baselines: the single-axis emulator (``AxisEmulator.run``, one axis, with its compiled
+  stepping loop and with its Python reference loop) on the z axis for the same duration with the same controller, its real-time
   factor, and the ratio of the two -- the three-axis loop does three axes, contact and friction.
 """
 
@@ -61,16 +61,20 @@ def main() -> None:
     az = plants["z"]
     init, surf = in_contact_state(az, 20.0)
     em1 = AxisEmulator(az, DEFAULT_CONFIG)
-    em1.run(make_controller("unified", GAINS, dt=1e-3, F_des=20.0), 1.0, surface=surf, initial=init)  # matrices
-    b1 = float("inf")
-    for i in range(args.repeat):
-        t0 = time.perf_counter()
-        em1.run(make_controller("unified", GAINS, dt=1e-3, F_des=20.0), args.duration, surface=surf,
-                initial=init, seed=i)
-        b1 = min(b1, time.perf_counter() - t0)
-    print(f"baseline, single-axis emulator (z only, Python loop): best {b1:.2f} s -> "
-          f"{args.duration / b1:.0f}x real time")
-    print(f"three-axis / single-axis speed: {b1 / best:.1f}x (per axis: {3 * b1 / best:.1f}x)")
+    saved = AxisEmulator.compiled
+    for compiled, label in ((True, "compiled loop"), (False, "Python loop")):
+        AxisEmulator.compiled = compiled
+        em1.run(make_controller("unified", GAINS, dt=1e-3, F_des=20.0), 1.0, surface=surf, initial=init)  # matrices
+        b1 = float("inf")
+        for i in range(args.repeat):
+            t0 = time.perf_counter()
+            em1.run(make_controller("unified", GAINS, dt=1e-3, F_des=20.0), args.duration, surface=surf,
+                    initial=init, seed=i)
+            b1 = min(b1, time.perf_counter() - t0)
+        print(f"baseline, single-axis emulator (z only, {label}): best {b1:.2f} s -> "
+              f"{args.duration / b1:.0f}x real time; three-axis / single-axis speed: {b1 / best:.2f}x "
+              f"(per axis: {3 * b1 / best:.2f}x)")
+    AxisEmulator.compiled = saved
     ok = args.duration / best >= 100.0
     print(f"target >= 100x real time: {'met' if ok else 'NOT met'}")
 

@@ -85,6 +85,10 @@ def baseline(em: AxisEmulator, duration: float, surface: float, noise: np.ndarra
 
 
 #: Gains that ``mmtool run data/default/manifest.toml`` tuned (seed 0), per architecture and axis.
+# The assembly tasks (peg-in-hole, gear, board) run on the three-axis emulator
+# (mmtool.emulator.assembly), not on AxisEmulator: benchmarks/assembly_speed.py measures it.
+SINGLE_AXIS = ("bandwidth", "collision", "trajectory")
+
 RUN_GAINS = {
     "unified": {"x": {"c_F_M": 1574.61, "c_F_mu": 562.567, "k_x": 1.24195, "c_x": -0.910227, "T_filter": 0.00854435},
                 "z": {"c_F_M": 3631.94, "c_F_mu": 714.890, "k_x": 9.18926, "c_x": -0.712288, "T_filter": 0.0165569}},
@@ -139,7 +143,7 @@ def _all_experiments(compiled: bool, out_dir: str) -> tuple[_EmulatorClock, _Emu
     plants = {a: plant.axis(a) for a in plant.axes}
     t0 = time.perf_counter()
     with _EmulatorClock() as exp_clock:
-        res = run_experiments(plants, RUN_GAINS, config=DEFAULT_CONFIG)
+        res = run_experiments(plants, RUN_GAINS, kinds=SINGLE_AXIS, config=DEFAULT_CONFIG)
     total = time.perf_counter() - t0
     with _EmulatorClock() as rec_clock:
         make_identification_recordings(plant, out_dir, seed=0)
@@ -160,8 +164,9 @@ def main_all(cold: bool) -> None:
     for name, compiled in (("compiled", True), ("python loop (baseline)", False)):
         out = os.path.join(tmp, "compiled" if compiled else "python", "default")
         passes[name] = _all_experiments(compiled, out)
-    print("emulator over every experiment of mmtool run (paper repetitions, 3 architectures) "
-          "and the identification recordings of data/default")
+    print("emulator over every single-axis experiment of mmtool run (" + ", ".join(SINGLE_AXIS)
+          + "; paper repetitions, 3 architectures) and the identification recordings of data/default; "
+          "the assembly tasks run on the three-axis emulator: benchmarks/assembly_speed.py")
     for name, (e, r, _, total) in passes.items():
         for what, c in (("experiments", e), ("recordings", r), ("all", None)):
             if c is None:
