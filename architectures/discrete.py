@@ -138,7 +138,7 @@ class DiscreteController:
         parts = [[control.tf([0.0], [1.0], dt) for _ in ins] for _ in outs]
         for b in self.blocks:
             i, o = ins.index(b.input), outs.index(b.output)
-            parts[o][i] = parts[o][i] + control.tf(list(b.b), list(b.a), dt)
+            parts[o][i] = parts[o][i] + b.to_control(self.rate_hz)
         sys = control.ss(control.combine_tf(parts))
         return control.ss(sys.A, sys.B, sys.C, sys.D, dt, inputs=ins, outputs=outs, name=f"Kd_{self.arch}")
 
