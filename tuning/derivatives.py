@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 
 __all__ = ["sigma_max_grad", "abscissa_grad", "eig_grads"]
 
@@ -39,21 +40,43 @@ def sigma_max_grad(mats: list[np.ndarray], w: float) -> tuple[float, np.ndarray]
     """
     A, B, C, D = mats
     n = A.shape[0]
-    if math.isfinite(w):
-        M = 1j * w * np.eye(n) - A
-        X = np.linalg.solve(M, B)
-        T = C @ X + D
-    else:
-        T = D.astype(complex)
-    U, S, Vh = np.linalg.svd(T)
-    u, v = U[:, 0], np.conj(Vh[0])
-    GD = np.real(np.outer(np.conj(u), v))
     if not math.isfinite(w):
-        return float(S[0]), _vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
+        s, u, v = _top_singular(D.astype(complex))
+        GD = np.real(np.outer(np.conj(u), v))
+        return s, _vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
+    M = -A.astype(complex)
+    M.flat[::n + 1] += 1j * w
+    # one LU factorization (LAPACK zgetrf) for both solves, M X = B and M^T b = C^T conj(u)
+    lu, piv, info = _zgetrf(M, overwrite_a=True)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"j w I - A is singular at w = {w:g} rad/s (a pole on the axis)")
+    X, _ = _zgetrs(lu, piv, B.astype(complex))
+    T = C @ X + D
+    s, u, v = _top_singular(T)
+    GD = np.real(np.outer(np.conj(u), v))
     a = X @ v
-    bh = np.linalg.solve(M.T, C.T @ np.conj(u))
-    return float(S[0]), _vec_abcd(np.real(np.outer(bh, a)), np.real(np.outer(bh, v)),
-                                  np.real(np.outer(np.conj(u), a)), GD)
+    bh, _ = _zgetrs(lu, piv, (C.T @ np.conj(u))[:, None], trans=1)
+    bh = bh[:, 0]
+    # the column-major vec of Re(outer(bh, a)) is the row-major ravel of Re(outer(a, bh)), etc.
+    return s, np.concatenate([np.real(np.outer(a, bh)).ravel(), np.real(np.outer(v, bh)).ravel(),
+                              np.real(np.outer(a, np.conj(u))).ravel(), GD.T.ravel()])
+
+
+_zgetrf, _zgetrs = scipy.linalg.lapack.get_lapack_funcs(("getrf", "getrs"), (np.zeros(1, complex),))
+
+
+def _top_singular(T: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Largest singular value of ``T`` and its left and right singular vectors ``(s, u, v)``,
+    ``T v = s u``; closed form for a single column or row (one disturbance or one output)."""
+    p, m = T.shape
+    if m == 1 or p == 1:
+        s = float(np.sqrt(np.sum(T.real ** 2 + T.imag ** 2)))
+        if s > 0:
+            if m == 1:
+                return s, T[:, 0] / s, np.ones(1, complex)
+            return s, np.ones(1, complex), np.conj(T[0]) / s
+    U, S, Vh = np.linalg.svd(T)
+    return float(S[0]), U[:, 0], np.conj(Vh[0])
 
 
 def abscissa_grad(A: np.ndarray) -> tuple[float, np.ndarray]:

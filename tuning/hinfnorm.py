@@ -35,7 +35,7 @@ import numpy as np
 from ..errors import DataError, OptionError
 from ..lti.freqresp import StateSpaceResponse, check_abcd
 
-__all__ = ["NormResult", "hinf_norm", "hinf_norm_bisection", "spectral_abscissa", "as_abcd"]
+__all__ = ["NormResult", "hinf_norm", "hinf_norm_bisection", "spectral_abscissa", "as_abcd", "norm_of"]
 
 
 @dataclass(frozen=True)
@@ -149,17 +149,53 @@ def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True,
     if n == 0:
         return NormResult(float(np.linalg.norm(D, 2)), 0.0, 0.0, True, alpha)
     try:
-        import slycot
-
-        jobd = "D" if np.any(D) else "Z"
-        gpeak, fpeak = slycot.ab13dd("C", "I", "S" if equilibrate else "N", jobd, n, m, p,
-                                     A, np.eye(n), B, C, D, tol)
-        gamma, w = float(gpeak), float(fpeak)
-        method = "ab13dd"
+        gamma, w = _ab13dd(A, B, C, D, tol, equilibrate)
     except Exception:  # slycot missing or numerical failure: the numpy implementation
         r = hinf_norm_bisection((A, B, C, D), tol=max(tol, 1e-12))
         return r
-    return NormResult(gamma, w, w / (2 * math.pi), stable, alpha, method)
+    return NormResult(gamma, w, w / (2 * math.pi), stable, alpha, "ab13dd")
+
+
+def _ab13dd(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, tol: float,
+            equilibrate: bool = True) -> tuple[float, float]:
+    """SLICOT AB13DD on float matrices of consistent shapes (``n, m, p >= 1``): ``(gamma, peak_w)``.
+
+    No checks: :func:`hinf_norm` validates; the optimizer's inner loop
+    (:mod:`mmtool.tuning.hinfstruct`) builds the matrices itself and calls this directly, as
+    :func:`hinf_norm`'s checks cost a fifth of the norm on a 14-state loop.  Raises what
+    slycot raises (the caller falls back to :func:`hinf_norm_bisection`).
+    """
+    import slycot
+
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    jobd = "D" if D.any() else "Z"
+    gpeak, fpeak = slycot.ab13dd("C", "I", "S" if equilibrate else "N", jobd, n, m, p,
+                                 A, _eye(n), B, C, D, tol)
+    return float(gpeak), float(fpeak)
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """A shared read-only ``n x n`` identity (AB13DD's ``E``; slycot copies its inputs)."""
+    e = _EYES.get(n)
+    if e is None:
+        e = np.eye(n)
+        e.setflags(write=False)
+        _EYES[n] = e
+    return e
+
+
+def norm_of(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, tol: float) -> tuple[float, float]:
+    """``(gamma, peak_w)`` of consistent float matrices (``n, m, p >= 1``) for the optimizer's inner
+    loop: AB13DD (:func:`_ab13dd`), or :func:`hinf_norm_bisection` where it fails; no stability
+    check (the caller has the spectral abscissa)."""
+    try:
+        return _ab13dd(A, B, C, D, tol)
+    except Exception:  # numerical failure: the numpy implementation
+        r = hinf_norm_bisection((A, B, C, D), tol=max(tol, 1e-12))
+        return r.gamma, r.peak_w
 
 
 def hinf_norm_bisection(sys: Any, *, tol: float = 1e-10, max_iter: int = 100) -> NormResult:

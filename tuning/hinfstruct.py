@@ -74,7 +74,7 @@ from ..errors import OptionError, UnstableError
 from ..progress import report
 from .derivatives import abscissa_grad, sigma_max_grad
 from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
-from .hinfnorm import hinf_norm
+from .hinfnorm import norm_of
 from .polish import minimax_sqp
 from .transform import BoundedTransform
 
@@ -210,31 +210,34 @@ class _Objective:
         v, dv = self.tr.to_v(x)
         self.evals += 1
         res = self.prob.matrices(v)
-        alphas, Gs = [], []
-        for mats, jac in res:
-            a, G = abscissa_grad(mats[0])
-            alphas.append(a)
-            Gs.append(G)
+        # eigenvalues only: the abscissa's gradient is needed in phase 1 and where the margin is
+        # violated (:meth:`galpha`), the eigenvectors cost twice the eigenvalues
+        alphas = [float(np.max(np.linalg.eigvals(mats[0]).real)) for mats, _ in res]
         k = int(np.argmax(alphas))
-        jac = res[k][1]  # the gradient of the worst plant's abscissa only: the others are not used
+        return {"v": v, "alpha": alphas[k], "alphas": alphas, "k_alpha": k, "res": res, "dv": dv}
+
+    @staticmethod
+    def galpha(st: dict[str, Any]) -> np.ndarray:
+        """Gradient of the worst plant's spectral abscissa in ``x`` (the others are not used)."""
+        mats, jac = st["res"][st["k_alpha"]]
+        _, G = abscissa_grad(mats[0])
         full = np.zeros(jac.shape[0])
-        full[:Gs[k].size] = Gs[k].T.ravel()
-        st = {"v": v, "alpha": alphas[k], "alphas": alphas, "galpha": (full @ jac) * dv, "res": res, "dv": dv}
-        return st
+        full[:G.size] = G.T.ravel()
+        return (full @ jac) * st["dv"]
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, dict[str, Any]]:
         st = self.state(x)
         if self.phase == 1:
-            return st["alpha"], st["galpha"], st
+            return st["alpha"], self.galpha(st), st
         if not math.isfinite(st["alpha"]) or st["alpha"] >= -1e-9:
             return math.inf, np.zeros_like(x), st
         gams, peaks = [], []
         for (mats, _), a in zip(st["res"], st["alphas"]):
-            r = hinf_norm(tuple(mats), tol=1e-8, abscissa=a)
-            if not math.isfinite(r.gamma):
+            g, w = norm_of(*mats, 1e-8)
+            if not math.isfinite(g):
                 return math.inf, np.zeros_like(x), st
-            gams.append(r.gamma)
-            peaks.append(r.peak_w)
+            gams.append(g)
+            peaks.append(w)
         k = int(np.argmax(gams))
         # the subgradient of the worst plant's norm only (the others are not used)
         mats, jac = st["res"][k]
@@ -243,16 +246,25 @@ class _Objective:
         viol = st["alpha"] - self.amax
         if viol > 0:
             f = f + self.mu * viol
-            grad = grad + self.mu * st["galpha"]
+            grad = grad + self.mu * self.galpha(st)
         return f, grad, st
 
 
 def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -math.inf,
-          stop: Callable[[float, dict], bool] | None = None, ftol: float = 1e-8):
+          stop: Callable[[float, dict], bool] | None = None, ftol: float = 1e-8,
+          line_steps: int = 12):
     """Nonsmooth BFGS with a weak-Wolfe bisection line search (Lewis & Overton 2013).
 
     Stops on ``f <= f_target``, ``stop(f, state)``, a failed line search, a
     relative decrease below ``ftol`` over 8 iterations, or ``max_iter``.
+
+    The line search tries at most ``line_steps`` step lengths.  At a kink of ``f`` (a
+    nonsmooth stationary point along ``d``: two peaks of equal height, or the margin) no step
+    satisfies the weak Wolfe conditions, and a search down to the resolution of the step
+    (about 40 bisections) spends its evaluations for nothing; 12 trials (steps down to
+    ``2^-12`` of the first) find a step wherever ``f`` is smooth on that scale, and where they
+    fail, :func:`_solve_one` hands the point to the SQP polish, which resolves kinks
+    (measured on the tuning problems and COMPleib: half the evaluations of 40 trials).
     """
     x = np.asarray(x0, float).copy()
     f, g, st = fun(x)
@@ -284,7 +296,7 @@ def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -ma
         if first:
             t = min(1.0, 1.0 / max(gn, 1e-12))
         ok = False
-        for _ in range(40):
+        for _ in range(line_steps):
             xt = x + t * d
             ft, gt, stt = fun(xt)
             if not (ft <= f + c1 * t * gd):
@@ -530,7 +542,7 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
     for _ in range(6):
         # restart BFGS (fresh inverse Hessian) while it still improves, as HIFOO does;
         # raise the penalty if the margin is violated
-        x, f, st, it2, msg = _bfgs(obj, x, max_iter=max(max_iter - iters, 1), ftol=ftol)
+        x, f, st, it2, msg = _bfgs(obj, x, max_iter=max(max_iter - iters, 1), ftol=max(ftol, HANDOFF_FTOL))
         iters += it2
         feasible = st["alpha"] <= amax + 1e-7 * abs(amax)
         if not feasible:
@@ -540,16 +552,40 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
         f_prev = f
     if st["alpha"] > amax + 1e-7 * abs(amax):
         return x, math.inf, st, iters, "margin not met"
-    # polish: SQP on the active peaks (handles several equal peaks and an active margin)
-    try:
-        xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol)
-    except np.linalg.LinAlgError:  # e.g. a pole met exactly on a grid frequency: keep the BFGS point
-        xs, fs, its = x, math.inf, 0
-    iters += its
-    if fs < f:
+    # polish: SQP on the active peaks (handles several equal peaks and an active margin); where it
+    # moved the point, BFGS again from there (a fresh inverse Hessian in the new region) and the
+    # polish again, up to POLISH_ROUNDS polishes, while they improve
+    for rnd in range(POLISH_ROUNDS):
+        try:
+            xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol)
+        except np.linalg.LinAlgError:  # e.g. a pole met exactly on a grid frequency: keep the BFGS point
+            xs, fs, its = x, math.inf, 0
+        iters += its
+        if not fs < f:
+            break
         f_bfgs = f
         obj.phase = 2
         f, _, st = obj(xs)
         x = xs
         msg = f"{msg}; SQP polish {f_bfgs:.6g} -> {fs:.6g} in {its} iterations"
+        if rnd == POLISH_ROUNDS - 1:
+            break
+        xb, fb, stb, it2, _ = _bfgs(obj, x, max_iter=max_iter, ftol=ftol)
+        iters += it2
+        if not (fb < f and stb["alpha"] <= amax + 1e-7 * abs(amax)):
+            break
+        x, f, st = xb, fb, stb
+        msg = f"{msg}; BFGS {fb:.6g}"
     return x, f, st, iters, msg
+
+
+#: Most SQP polishes of one start (:func:`_solve_one`), with a BFGS run between two: on the
+#: COMPleib problems a second round reaches the published optimum from starts where one polish
+#: stops short (HE1: 3 of 8 starts more at 0.15382).
+POLISH_ROUNDS = 3
+
+#: Relative decrease over 8 iterations below which the first BFGS run hands over to the polish
+#: (the later runs, between polishes, use ``ftol``): the polish settles the optimum from there
+#: in a few iterations where BFGS would crawl on, and a BFGS run that still has a long way to
+#: go (HE1) gets its turn after the polish.
+HANDOFF_FTOL = 1e-6

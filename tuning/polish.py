@@ -60,24 +60,26 @@ def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 
     sv = resp.sigma_max(w)
     top = float(sv.max())
     dnorm = float(np.linalg.norm(D, 2)) if D.size else 0.0
-    cand = []
-    for i in range(len(w)):
-        left = sv[i - 1] if i > 0 else -math.inf
-        right = sv[i + 1] if i + 1 < len(w) else -math.inf
-        if sv[i] >= left and sv[i] >= right and sv[i] >= (1 - rel) * max(top, dnorm):
-            cand.append(i)
-    out: list[tuple[float, float, float, float]] = []
-    for i in cand:
-        a, b = (w[i - 1] if i > 0 else w[i]), (w[i + 1] if i + 1 < len(w) else w[i] * 1.1)
-        lo_i, hi_i = a, b
-        wk, sk = w[i], sv[i]
-        for _ in range(3):  # zoom in twice on 21 points
-            ww = np.linspace(a, b, 21)
-            ss = resp.sigma_max(ww)
-            j = int(np.argmax(ss))
-            wk, sk = ww[j], ss[j]
-            a, b = ww[max(j - 1, 0)], ww[min(j + 1, 20)]
-        out.append((float(sk), float(wk), float(lo_i), float(hi_i)))
+    left = np.concatenate([[-math.inf], sv[:-1]])
+    right = np.concatenate([sv[1:], [-math.inf]])
+    cand = np.flatnonzero((sv >= left) & (sv >= right) & (sv >= (1 - rel) * max(top, dnorm)))
+    # zoom in on every candidate at once (21 points, 3 times), one frequency-response call a round
+    last = len(w) - 1
+    a = np.where(cand > 0, w[np.maximum(cand - 1, 0)], w[cand])
+    b = np.where(cand < last, w[np.minimum(cand + 1, last)], w[cand] * 1.1)
+    lo_c, hi_c = a.copy(), b.copy()
+    wk, sk = w[cand], sv[cand]
+    rows_c = np.arange(cand.size)
+    for _ in range(3):
+        if not cand.size:
+            break
+        ww = np.linspace(a, b, 21, axis=1)
+        ss = resp.sigma_max(ww.ravel()).reshape(ww.shape)
+        j = np.argmax(ss, axis=1)
+        wk, sk = ww[rows_c, j], ss[rows_c, j]
+        a, b = ww[rows_c, np.maximum(j - 1, 0)], ww[rows_c, np.minimum(j + 1, 20)]
+    out: list[tuple[float, float, float, float]] = [
+        (float(sk[i]), float(wk[i]), float(lo_c[i]), float(hi_c[i])) for i in range(cand.size)]
     if dnorm >= (1 - rel) * max(top, dnorm) and dnorm >= sv[-1] * (1 - 1e-9):
         out.append((dnorm, math.inf, math.inf, math.inf))
     out.sort(reverse=True)
@@ -99,29 +101,31 @@ def _peaks(mats: list[np.ndarray], w_star: float, rel: float = 0.5, kmax: int = 
 class _QP:
     """min 0.5 d'Hd + t  s.t.  f_k + g_k d <= t,  a_i + h_i d <= amax,  |d| <= delta  (casadi conic).
 
-    Bounded by an iteration limit only (no wall-clock limit), so results do not depend on the
-    machine's load.  HiGHS's QP solver (1.13 in casadi 3.8) fails on about 4 % of these small,
-    strictly convex, boxed QPs (solve error after claiming optimality, "unbounded", cycling to
-    the iteration limit), mostly when they are degenerate or the trust region is small; such a
-    QP is solved again by DAQP (dual active set for dense strictly convex QPs, primal tolerance
-    1e-10), which solved every one of them in tests/test_structured.py.  The QP's minimizer is
-    unique, so the fallback changes nothing where HiGHS succeeds.
+    Solved by DAQP (dual active set for small dense strictly convex QPs, primal tolerance 1e-10),
+    with casadi's HiGHS where DAQP reports a failure.  Bounded by iteration limits only (no
+    wall-clock limit), so results do not depend on the machine's load.  DAQP is the first
+    choice since it is both faster and more accurate on these QPs: on the 50 QPs of three
+    starts of the unified tuning it took 0.40 ms a QP against HiGHS's 1.18 ms, and it agreed
+    with qpOASES to 1e-15 where HiGHS's solutions differed by up to 7e-5 (HiGHS 1.13's QP
+    solver in casadi 3.8 also fails on about 4 % of these QPs: a solve error after claiming
+    optimality, "unbounded", cycling to the iteration limit).  The QP's minimizer is unique.
     """
 
     def __init__(self, n: int, m: int):
         import casadi as ca
 
         self.n, self.m = n, m
-        self.solver = ca.conic("minimax_qp", "highs", {"h": ca.Sparsity.dense(n + 1, n + 1),
-                                                       "a": ca.Sparsity.dense(m, n + 1)},
-                               {"highs": {"output_flag": False, "log_to_console": False,
-                                          "qp_iteration_limit": 2000},
-                                "error_on_fail": False})
-        self.fallback = None
+        shapes = {"h": ca.Sparsity.dense(n + 1, n + 1), "a": ca.Sparsity.dense(m, n + 1)}
+        highs = ca.conic("minimax_qp", "highs", shapes,
+                         {"highs": {"output_flag": False, "log_to_console": False,
+                                    "qp_iteration_limit": 2000},
+                          "error_on_fail": False})
         if ca.has_conic("daqp"):
-            self.fallback = ca.conic("minimax_qp_daqp", "daqp", {"h": ca.Sparsity.dense(n + 1, n + 1),
-                                                                "a": ca.Sparsity.dense(m, n + 1)},
-                                     {"daqp": {"primal_tol": 1e-10}, "error_on_fail": False})
+            self.solver = ca.conic("minimax_qp_daqp", "daqp", shapes,
+                                   {"daqp": {"primal_tol": 1e-10}, "error_on_fail": False})
+            self.fallback = highs
+        else:  # pragma: no cover - casadi builds without DAQP
+            self.solver, self.fallback = highs, None
 
     def solve(self, Hd, rows, rhs, delta, f0):
         """Step ``d``, model value ``t`` (= f0 + tau), multipliers, success flag.

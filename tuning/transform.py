@@ -51,6 +51,8 @@ class BoundedTransform:
         for i, p in enumerate(self.params):
             if self.kind[i] in (0, 2, 3) and not p.log and p.value != 0.0:
                 self.scale[i] = abs(p.value)
+        self._spec = tuple((int(k), float(a), float(b), float(c), bool(g))
+                           for k, a, b, c, g in zip(self.kind, self.lo, self.hi, self.scale, self.log))
 
     def to_x(self, v: np.ndarray) -> np.ndarray:
         u = np.where(self.log, np.log(np.maximum(v, 1e-300)), v)
@@ -66,22 +68,33 @@ class BoundedTransform:
         return x
 
     def to_v(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Values and d(value)/dx."""
-        k = self.kind
-        u = x * self.scale
-        du = self.scale.copy()
-        r = np.sqrt(x * x + 1)
-        width = np.where(k == 1, self.hi - self.lo, 0.0)
-        u = np.where(k == 1, self.lo + width * (np.sin(x) + 1) / 2, u)
-        du = np.where(k == 1, width * np.cos(x) / 2, du)
-        u = np.where(k == 2, self.lo + self.scale * (r - 1), u)
-        du = np.where(k == 2, self.scale * x / r, du)
-        u = np.where(k == 3, self.hi - self.scale * (r - 1), u)
-        du = np.where(k == 3, -self.scale * x / r, du)
-        v = u.copy()
-        if self.log.any():
-            v[self.log] = np.exp(np.minimum(u[self.log], 700.0))
-        dv = np.where(self.log, v * du, du)
+        """Values and d(value)/dx.
+
+        Evaluated parameter by parameter in scalar arithmetic (the optimizer calls this at every
+        evaluation, with a handful of parameters, where numpy's per-call overhead would
+        dominate); the formulas are those of the class docstring.
+        """
+        n = len(self._spec)
+        v = np.empty(n)
+        dv = np.empty(n)
+        for j, (xj, (kind, lo, hi, s, lg)) in enumerate(zip(np.asarray(x, float).tolist(), self._spec)):
+            if kind == 1:
+                width = hi - lo
+                u = lo + width * (math.sin(xj) + 1) / 2
+                du = width * math.cos(xj) / 2
+            elif kind == 2 or kind == 3:
+                r = math.sqrt(xj * xj + 1)
+                if kind == 2:
+                    u, du = lo + s * (r - 1), s * xj / r
+                else:
+                    u, du = hi - s * (r - 1), -s * xj / r
+            else:
+                u, du = xj * s, s
+            if lg:
+                e = math.exp(min(u, 700.0))
+                v[j], dv[j] = e, e * du
+            else:
+                v[j], dv[j] = u, du
         return v, dv
 
     def random_x(self, rng: np.random.Generator, v0: np.ndarray, spread: float) -> np.ndarray:
