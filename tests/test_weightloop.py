@@ -70,7 +70,9 @@ def test_weight_loop_rb_brackets_gamma_one_and_is_verified_by_the_exact_norm():
     # the bracket: a solve 2 % above the reported w_co,F was infeasible
     infeasible = [h for h in r.history if not h["feasible"]]
     assert min(h["wco_F_hz"] for h in infeasible) <= r.wco_F / (2 * math.pi) * 1.0201
-    assert all(h["retried"] for h in infeasible)  # every rejection was re-checked
+    # the infeasible end of the final bracket, the one the result rests on, was solved again
+    top = min(infeasible, key=lambda h: h["wco_F_hz"])
+    assert top["retried"]
 
 
 def test_secant_trial_stays_inside_the_bracket_and_closes_it():

@@ -9,9 +9,11 @@ shrink the bracket by a safeguarded secant (:func:`_next_trial`) until it is
 narrower than ``rel_tol``.  Every solve
 is warm-started from the best feasible design found so far (the lower end of
 the bracket).  The best gamma of a non-convex problem need not be monotonic in
-``w_co,F`` and a local optimizer can miss it, so before a point is declared
-infeasible it is solved again with a fresh multistart seeded from both bracket
-ends; the lower end of the bracket is always a design whose ``gamma < 1`` was
+``w_co,F`` and a local optimizer can miss it, so before the upper end of the final
+bracket is accepted as infeasible it is solved again with a fresh multistart seeded
+from both bracket ends (where that finds it feasible, the search goes on above it);
+other infeasible outcomes only steer the search, as the result does not rest on them.
+The lower end of the bracket is always a design whose ``gamma < 1`` was
 verified by an exact norm (SLICOT AB13DD) on a closed loop rebuilt
 independently of the optimizer.
 
@@ -186,21 +188,54 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 ok = False
         return r.gamma, dict(r.values), ok, tuple(r.gammas), r.abscissa
 
-    def point(w: float, runs, *, recheck=(), left: int = 0) -> tuple[float, dict | None, bool]:
-        g, th, ok, gs, ab = solve(w, runs, seed + len(history))
-        retried = False
-        if not (ok and g < 1.0) and recheck:
-            retried = True
-            g2, th2, ok2, gs2, ab2 = solve(w, recheck, seed + 1000 + len(history))
-            if (ok2 and not ok) or (ok2 == ok and g2 < g):
-                g, th, ok, gs, ab = g2, th2, ok2, gs2, ab2
+    oks: dict[float, bool] = {}      # the solve met stability, margin and ``accept`` (gamma aside)
+    index: dict[float, int] = {}     # each point's entry in ``history``
+    verified: set[float] = set()     # infeasible points solved again from the lower end's design
+
+    def point(w: float, runs, *, left: int = 0) -> tuple[float, dict | None, bool]:
+        i = len(history)
+        g, th, ok, gs, ab = solve(w, runs, seed + i)
         feas = bool(ok and g < 1.0)
-        history.append({"wco_F_hz": w / _TWO_PI, "gamma": g, "feasible": feas, "retried": retried})
+        history.append({"wco_F_hz": w / _TWO_PI, "gamma": g, "feasible": feas, "retried": False})
         if rejected and rejected[-1][0] == w and not feas:
             history[-1]["rejected"] = rejected[-1][1]
-        cache[w] = (g, th, feas, gs, ab)
+        cache[w], oks[w], index[w] = (g, th, feas, gs, ab), ok, i
         report(progress, stage, len(history), len(history) + left)  # left: most solves still to come
         return g, th, feas
+
+    def verify(w: float, lo: float) -> bool:
+        """Solve the infeasible point ``w`` again, with ``starts`` starts around the lower end's
+        design (plus the design of the nearest point above, as a further start), and keep the
+        better of the two solves; True if ``w`` is feasible after all."""
+        verified.add(w)
+        above = [v for v in cache if v > w and cache[v][1] is not None]
+        runs = [(cache[lo][1], starts)] + ([(cache[min(above)][1], 1)] if above else [])
+        i = index[w]
+        g, th, _, gs, ab = cache[w]
+        ok = oks[w]
+        g2, th2, ok2, gs2, ab2 = solve(w, runs, seed + 1000 + i)
+        if (ok2 and not ok) or (ok2 == ok and g2 < g):
+            g, th, ok, gs, ab = g2, th2, ok2, gs2, ab2
+        feas = bool(ok and g < 1.0)
+        history[i].update(gamma=g, feasible=feas, retried=True)
+        history[i].pop("rejected", None)
+        if rejected and rejected[-1][0] == w and not feas:
+            history[i]["rejected"] = rejected[-1][1]
+        cache[w], oks[w] = (g, th, feas, gs, ab), ok
+        report(progress, stage, len(history), len(history))
+        return feas
+
+    def expand_up(lo: float) -> tuple[float, float | None]:
+        """Steps of 4 up from the feasible ``lo`` to the first infeasible point (or ``w_max``)."""
+        hi = None
+        while hi is None and lo < w_max:
+            wn = min(lo * 4.0, w_max)
+            g, thn, f2 = point(wn, [(cache[lo][1], warm_starts)], left=_expansions(wn, w_max) + n_bisect)
+            if f2:
+                lo = wn
+            else:
+                hi = wn
+        return lo, hi
 
     w = min(max(_TWO_PI * wco_start_hz, w_min), w_max)
     n_bisect = _search_bound(4.0, rel_tol)
@@ -209,19 +244,10 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     g, th, feas = point(w, [(None, starts)], left=left)
     lo = hi = None
     if feas:
-        lo = w
-        while hi is None:
-            if lo >= w_max:
-                break
-            wn = min(lo * 4.0, w_max)
-            g, thn, f2 = point(wn, [(cache[lo][1], warm_starts)], recheck=[(cache[lo][1], starts)],
-                               left=_expansions(wn, w_max) + n_bisect)
-            if f2:
-                lo = wn
-            else:
-                hi = wn
+        lo, hi = expand_up(w)
     else:
         hi = w
+        verified.add(w)  # solved with a fresh multistart
         while lo is None:
             if hi <= w_min:
                 break
@@ -232,6 +258,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 lo = wn
             else:
                 hi = wn
+                verified.add(wn)  # solved with a fresh multistart already
         if lo is None:
             report(progress, stage, len(history), len(history))
             if rejected:
@@ -245,29 +272,40 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 f"(best gamma {min(h['gamma'] for h in history):.4g}); relax the weights "
                 f"(smaller K_lf, or K_hf,F F_ref/F_norm well below 1), the stability margin "
                 f"(--abscissa), or allow free signs")
+    # Shrink the bracket with warm-started solves only; an infeasible outcome is checked again
+    # (verify) when it is the upper end of the final bracket -- the only infeasible point the
+    # result rests on.  If the check finds it feasible, it becomes the lower end and the search
+    # goes on above it.
+    while True:
+        slow = 0  # safeguard: after three secant steps in a row that did not halve the bracket, a bisection
+        kept = {"lo": 1.0, "hi": 1.0}  # Illinois: an end kept twice in a row counts half as far from 1
+        moved = None
+        while hi is not None and hi / lo > 1.0 + rel_tol:
+            width = math.log(hi / lo)
+            bisect = slow >= 3
+            g_lo, g_hi = 1.0 - (1.0 - cache[lo][0]) * kept["lo"], 1.0 + (cache[hi][0] - 1.0) * kept["hi"]
+            mid = math.sqrt(lo * hi) if bisect else _next_trial(lo, hi, g_lo, g_hi, rel_tol)
+            g, thm, fm = point(mid, [(cache[lo][1], warm_starts)],
+                               left=_search_bound(hi / lo, rel_tol, slow) - 1)
+            end = "lo" if fm else "hi"
+            if fm:
+                lo = mid
+            else:
+                hi = mid
+            other = "hi" if end == "lo" else "lo"
+            kept[end] = 1.0
+            if moved == end:
+                kept[other] *= 0.5
+            moved = end
+            slow = 0 if bisect or math.log(hi / lo) <= 0.5 * width else slow + 1
+        if hi is None or hi in verified or not verify(hi, lo):
+            break
+        lo = hi
+        ups = [v for v in cache if v > lo and not cache[v][2]]
+        hi = min(ups) if ups else None
+        if hi is None:
+            lo, hi = expand_up(lo)
     hit_upper = hi is None
-    slow = 0  # safeguard: after three secant steps in a row that did not halve the bracket, a bisection
-    kept = {"lo": 1.0, "hi": 1.0}  # Illinois: an end kept twice in a row counts half as far from 1
-    moved = None
-    while hi is not None and hi / lo > 1.0 + rel_tol:
-        width = math.log(hi / lo)
-        bisect = slow >= 3
-        g_lo, g_hi = 1.0 - (1.0 - cache[lo][0]) * kept["lo"], 1.0 + (cache[hi][0] - 1.0) * kept["hi"]
-        mid = math.sqrt(lo * hi) if bisect else _next_trial(lo, hi, g_lo, g_hi, rel_tol)
-        rech = [(cache[lo][1], starts)] + ([(cache[hi][1], 1)] if cache[hi][1] is not None else [])
-        g, thm, fm = point(mid, [(cache[lo][1], warm_starts)], recheck=rech,
-                           left=_search_bound(hi / lo, rel_tol, slow) - 1)
-        end = "lo" if fm else "hi"
-        if fm:
-            lo = mid
-        else:
-            hi = mid
-        other = "hi" if end == "lo" else "lo"
-        kept[end] = 1.0
-        if moved == end:
-            kept[other] *= 0.5
-        moved = end
-        slow = 0 if bisect or math.log(hi / lo) <= 0.5 * width else slow + 1
     report(progress, stage, len(history), len(history))
     g, th, feas, gs, ab = cache[lo]
     assert feas and th is not None
