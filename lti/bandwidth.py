@@ -3,7 +3,7 @@
 One definition for every bandwidth mmtool reports (docs/tuning.md, section 5; the
 emulated experiments' cutoff, docs/experiments.md): the first frequency where
 ``|H(j w)| = |H(0)| / sqrt(2)``, found on a log grid and refined by Brent's method
-(:func:`scipy.optimize.brentq` on ``log f``).
+(Brent's method on ``log f``, :func:`mmtool.lti.roots.find_root`).
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from ..errors import DataError
 from .freqresp import StateSpaceResponse, tf_freqresp
+from .roots import find_root, golden_max
 
 __all__ = ["Bandwidth", "bandwidth"]
 
@@ -119,7 +119,7 @@ def bandwidth(system: Sequence[Any], *, f_min_hz: float = 1e-3, f_max_hz: float 
 
     below = mag < level
     flips = np.nonzero(below[1:] != below[:-1])[0] + 1
-    crossings = tuple(math.exp(brentq(lambda lf: at(lf) - level, math.log(f[i - 1]), math.log(f[i]), xtol=xtol))
+    crossings = tuple(math.exp(find_root(lambda lf: at(lf) - level, math.log(f[i - 1]), math.log(f[i]), xtol=xtol))
                       for i in flips)
     if below[0]:
         crossings = (float(f_min_hz),) + crossings
@@ -136,10 +136,9 @@ def bandwidth(system: Sequence[Any], *, f_min_hz: float = 1e-3, f_max_hz: float 
         k = int(np.argmax(mag))
         pk, pk_hz = float(mag[k]), float(f[k])
         if 0 < k < n - 1:
-            r = minimize_scalar(lambda lf: -at(lf), bounds=(math.log(f[k - 1]), math.log(f[k + 1])),
-                                method="bounded", options={"xatol": 1e-9})
-            if -r.fun > pk:
-                pk, pk_hz = float(-r.fun), math.exp(r.x)
+            lf_pk, v = golden_max(at, math.log(f[k - 1]), math.log(f[k + 1]), xtol=1e-9)
+            if v > pk:
+                pk, pk_hz = float(v), math.exp(lf_pk)
     else:
         pk, pk_hz = float(peak[0]), float(peak[1])
     top = max(pk, dc)

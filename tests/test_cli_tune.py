@@ -98,3 +98,22 @@ def test_tune_robust_needs_variants(tmp_path):
     p.write_text(json.dumps(d))
     res = runner.invoke(app, ["tune", str(p), "--arch", "rb", "--robust", "--quiet"])
     assert res.exit_code == 2 and "--robust: axis 'x' has no macro_variants or flexure_variants" in res.stderr
+
+
+def test_tune_does_not_import_python_control_scipy_signal_or_optimize(plant_file, tmp_path):
+    """`mmtool tune` starts in about a second: the tuning path needs numpy, scipy.linalg, casadi
+    and slycot only (python-control pulls in matplotlib.pyplot, scipy.signal scipy.stats; 1.4 s
+    of start-up together, issue "Tuning in seconds")."""
+    import subprocess
+
+    code = ("import sys\nfrom mmtool.cli import main\n"
+            f"sys.argv = ['mmtool', 'tune', {str(plant_file)!r}, '--arch', 'rb', '--axis', 'x', '--quiet',\n"
+            f"            '--tol', '0.05', '--starts', '2', '--jobs', '1', '--json', {str(tmp_path / 'rb.json')!r}]\n"
+            "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+            "heavy = [m for m in ('control', 'scipy.signal', 'scipy.optimize', 'scipy.stats', 'matplotlib', "
+            "'pandas', 'numba') if m in sys.modules]\n"
+            "print('HEAVY', heavy)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "HEAVY []" in out.stdout, out.stdout[-500:]
+    assert json.loads((tmp_path / "rb.json").read_text())["stable"]

@@ -16,6 +16,7 @@ import numpy as np
 from ..architectures.blocks import is_casadi
 from ..architectures.controller import Controller
 from ..errors import DataError
+from ..lti.freqresp import check_abcd
 from .hinfnorm import as_abcd, hinf_norm
 
 __all__ = ["GeneralizedPlant", "closed_loop", "closed_loop_norm", "with_ny"]
@@ -27,8 +28,9 @@ class GeneralizedPlant:
 
     Parameters
     ----------
-    P : control.StateSpace (or TransferFunction)
-        Continuous-time plant with ``nw + nu`` inputs.
+    P : control.StateSpace, control.TransferFunction or tuple (A, B, C, D)
+        Continuous-time plant with ``nw + nu`` inputs (a tuple of matrices is kept as float
+        arrays; python-control is then not needed).
     nw : int
         Number of exogenous inputs ``w`` (the first inputs).
     nu : int
@@ -47,30 +49,43 @@ class GeneralizedPlant:
     name: str = ""
 
     def __post_init__(self) -> None:
-        import control
-
         P = self.P
-        if isinstance(P, control.TransferFunction):
-            P = control.ss(P)
+        if isinstance(P, (tuple, list)):
+            if len(P) != 4:
+                raise DataError(f"generalized plant {self.name!r}: give P as (A, B, C, D), got {len(P)} matrices")
+            P = check_abcd(*P)
             object.__setattr__(self, "P", P)
-        if not isinstance(P, control.StateSpace):
-            raise DataError(f"generalized plant {self.name!r}: P must be a control.StateSpace, "
-                            f"got {type(P).__name__}")
-        if P.ninputs != self.nw + self.nu:
-            raise DataError(f"generalized plant {self.name!r}: P has {P.ninputs} inputs but nw + nu = "
+            n_in, n_out = P[1].shape[1], P[2].shape[0]
+        else:
+            import control
+
+            if isinstance(P, control.TransferFunction):
+                P = control.ss(P)
+                object.__setattr__(self, "P", P)
+            if not isinstance(P, control.StateSpace):
+                raise DataError(f"generalized plant {self.name!r}: P must be a control.StateSpace or a tuple "
+                                f"(A, B, C, D), got {type(P).__name__}")
+            n_in, n_out = P.ninputs, P.noutputs
+        if n_in != self.nw + self.nu:
+            raise DataError(f"generalized plant {self.name!r}: P has {n_in} inputs but nw + nu = "
                             f"{self.nw} + {self.nu}; inputs must be [w; u]")
         if self.nw < 1 or self.nu < 1:
             raise DataError(f"generalized plant {self.name!r}: nw={self.nw}, nu={self.nu} must be >= 1")
-        if self.ny is not None and not 1 <= self.ny < P.noutputs:
-            raise DataError(f"generalized plant {self.name!r}: ny={self.ny} must lie in [1, {P.noutputs - 1}] "
+        if self.ny is not None and not 1 <= self.ny < n_out:
+            raise DataError(f"generalized plant {self.name!r}: ny={self.ny} must lie in [1, {n_out - 1}] "
                             "(outputs are [z; y], z non-empty)")
+
+    @property
+    def noutputs(self) -> int:
+        """Number of outputs ``[z; y]``."""
+        return self.P[2].shape[0] if isinstance(self.P, tuple) else self.P.noutputs
 
     @property
     def nz(self) -> int:
         """Number of performance outputs (needs ``ny``)."""
         if self.ny is None:
             raise DataError(f"generalized plant {self.name!r}: ny is not set")
-        return self.P.noutputs - self.ny
+        return self.noutputs - self.ny
 
     def partition(self) -> dict[str, np.ndarray]:
         """``A, B1, B2, C1, C2, D11, D12, D21, D22`` as float arrays."""
@@ -135,10 +150,7 @@ def closed_loop_norm(plant: GeneralizedPlant, controller: Controller,
     """Exact norm (:class:`~mmtool.tuning.hinfnorm.NormResult`) of ``T_zw`` for given parameter values,
     with the closed loop built in numpy."""
     plant = with_ny(plant, controller)
-    Kss = controller.to_ss(values)
-    nk = controller.n_states
-    K = (np.asarray(Kss.A, float).reshape(nk, nk), np.asarray(Kss.B, float).reshape(nk, controller.ny),
-         np.asarray(Kss.C, float).reshape(controller.nu, nk), np.asarray(Kss.D, float))
+    K = controller.ss(controller.theta(values))
     return hinf_norm(closed_loop(plant.partition(), K), tol=tol)
 
 

@@ -43,11 +43,19 @@ MAX_PADE_ORDER = 8
 
 def _pade_unit(order: int) -> tuple[np.ndarray, np.ndarray]:
     """Numerator and denominator (descending powers of ``s``) of the ``[order/order]`` Padé
-    approximant of ``exp(-s)`` (unit delay)."""
-    import control
+    approximant of ``exp(-s)`` (unit delay).
 
-    num, den = control.pade(1.0, order)
-    return np.asarray(num, float), np.asarray(den, float)
+    The classical closed form: ``Q(s) = sum_k c_k s^k``, ``P(s) = Q(-s)`` with the integers
+    ``c_k = (2n - k)! / (k! (n - k)!)`` (G. A. Baker and P. Graves-Morris, "Padé Approximants",
+    2nd ed., Cambridge 1996, section 1.2), computed exactly, so the leading denominator
+    coefficient is 1 (python-control's ``pade`` gives the same numbers up to its round-off of
+    1 ulp at orders 4, 5, 7 and 8).
+    """
+    n = int(order)
+    c = [math.factorial(2 * n - k) // (math.factorial(k) * math.factorial(n - k)) for k in range(n + 1)]
+    den = np.array([float(c[k]) for k in range(n, -1, -1)])
+    num = np.array([float((-1) ** k * c[k]) for k in range(n, -1, -1)])
+    return num, den
 
 
 def pade_ss(delay: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -13,10 +13,10 @@ The loop is the one the real-time target closes, at the controller period ``T_c`
 
 Each margin is taken with the loop broken at one actuator command (``u_M``: ``"macro"``,
 ``u_a``: ``"micro"``), the other loops closed, as the negative-feedback loop transfer
-``L = -(command out / command in)``, and computed by python-control
-(:func:`control.disk_margins`; the classical margins from crossovers located on a dense
-grid and refined on the exact response, which the tests check against
-:func:`control.stability_margins`).  The delay margin is the
+``L = -(command out / command in)``: the balanced disk margin by :func:`disk_margins` (the
+formulas of python-control's :func:`control.disk_margins`, which the tests compare with), the
+classical margins from crossovers located on a dense grid and refined on the exact response,
+which the tests check against :func:`control.stability_margins`.  The delay margin is the
 smallest ``phase margin / crossover frequency`` over the gain crossovers: the extra
 latency at that command the loop tolerates.
 """
@@ -28,11 +28,10 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
-import scipy.signal
 
 from ..architectures.registry import get
 from ..architectures.spec import Architecture
-from ..lti.hold import zoh
+from ..lti.hold import tustin, zoh
 from ..models import AxisPlant
 from .interface import SampledInterface
 from .plant import PLANT_INPUTS, physical_plant
@@ -167,15 +166,19 @@ class SampledLoop:
     def closed_loop_poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A + self.B @ self.C)
 
-    def broken_at(self, command: str):
-        """Negative-feedback loop transfer ``L`` broken at ``command``, others closed
-        (:class:`control.StateSpace`, discrete, ``dt = T_c``)."""
-        import control
-
+    def broken_matrices(self, command: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C, D)`` of the negative-feedback loop transfer ``L`` broken at ``command``,
+        the other loops closed (discrete, period ``dt``)."""
         i = self.commands.index(command)
         others = [j for j in range(len(self.commands)) if j != i]
         A = self.A + self.B[:, others] @ self.C[others] if others else self.A
-        return control.ss(A, self.B[:, [i]], -self.C[[i]], np.zeros((1, 1)), self.dt)
+        return A, self.B[:, [i]], -self.C[[i]], np.zeros((1, 1))
+
+    def broken_at(self, command: str):
+        """:meth:`broken_matrices` as a :class:`control.StateSpace` (discrete, ``dt = T_c``)."""
+        import control
+
+        return control.ss(*self.broken_matrices(command), self.dt)
 
 
 def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any],
@@ -228,7 +231,7 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     Ak, Bk, Ck, Dk = spec.matrices(gains)
     nk = Ak.shape[0]
     if nk:
-        Akd, Bkd, Ckd, Dkd, _ = scipy.signal.cont2discrete((Ak, Bk, Ck, Dk), T, method="bilinear")
+        Akd, Bkd, Ckd, Dkd = tustin(Ak, Bk, Ck, Dk, T)
     else:
         Akd, Bkd, Ckd, Dkd = Ak, Bk, Ck, Dk
     G_A = np.block([[A, np.zeros((nx, nk))], [Bkd @ Cyp, Akd]])
@@ -251,21 +254,20 @@ def margin_grid(T: float) -> np.ndarray:
 def _roots(fun, w: np.ndarray, v: np.ndarray, ok=None) -> np.ndarray:
     """Zeros of ``fun`` [rad/s] between the grid points ``w`` where its samples ``v`` change sign
     (and ``ok`` holds at either end), refined by Brent's method to machine precision."""
-    from scipy.optimize import brentq
+    from ..lti.roots import find_root
 
     idx = np.nonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)[0]
     if ok is not None:
         idx = idx[ok[idx] | ok[idx + 1]]
-    return np.array([brentq(fun, w[k], w[k + 1], xtol=1e-14 * w[k], rtol=4 * np.finfo(float).eps)
+    return np.array([find_root(fun, w[k], w[k + 1], xtol=1e-14 * w[k], rtol=4 * np.finfo(float).eps)
                      for k in idx])
 
 
-def _one_loop(L, T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
-    import control
-
+def _one_loop(L: tuple[np.ndarray, ...], T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
+    """Margins of the loop ``L = (A, B, C, D)`` (discrete, period ``T`` [s])."""
     from ..lti.freqresp import StateSpaceResponse
 
-    resp = StateSpaceResponse(L.A, L.B, L.C, L.D)
+    resp = StateSpaceResponse(*L)
     H_at = lambda x: resp.at(np.exp(1j * np.atleast_1d(x) * T))[:, 0, 0]  # noqa: E731
     w_all = margin_grid(T)
     H_all = H_at(w_all)
@@ -297,12 +299,45 @@ def _one_loop(L, T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
                            disk_gain_db=math.nan, disk_phase_deg=math.nan, crossover_hz=f_gc,
                            phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)))
     w = 2 * math.pi * np.logspace(-1.0, math.log10(0.5 / T * 0.999), n_freq)
-    alpha, dgm, dpm = control.disk_margins(L, w, skew=0.0)
     H = H_at(w)
+    alpha, dgm, dpm = disk_margins(H)
     return LoopMargins(gain_db=g_db, phase_deg=pm_min, delay_s=delay, disk_alpha=float(alpha),
                        disk_gain_db=float(dgm), disk_phase_deg=float(dpm), crossover_hz=f_gc,
                        phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)),
                        f_hz=w / (2 * math.pi), re=H.real, im=H.imag)
+
+
+def disk_margins(H: np.ndarray) -> tuple[float, float, float]:
+    """Balanced (skew 0) disk margin of a SISO loop from its response ``H`` on a frequency grid:
+    ``(alpha, gain margin [dB], phase margin [deg])``.
+
+    ``alpha = min_w 1 / |S - 1/2|`` with ``S = 1/(1 + L)``; at each frequency the disk meets the
+    real axis at ``g_min = (1 - alpha/2)/(1 + alpha/2)`` and ``g_max = (1 + alpha/2)/(1 - alpha/2)``,
+    the gain margin is ``min(1/g_min, g_max)`` in dB (infinite where ``alpha >= 2``) and the phase
+    margin ``arccos((1 + g_min g_max)/(g_min + g_max))``; each is the worst over the grid (P. Seiler,
+    A. Packard and P. Gahinet, "An introduction to disk margins", IEEE Control Systems Magazine
+    40(5), 78-95, 2020; python-control's ``disk_margins`` with ``skew = 0`` on the same grid gives
+    the same numbers, checked in tests/test_robot_interface.py).
+
+    Parameters
+    ----------
+    H : ndarray of complex
+        ``L`` at the grid frequencies (for a sampled loop at ``z = exp(j w T)``).
+    """
+    H = np.asarray(H, complex).ravel()
+    if H.size == 0:
+        return math.inf, math.inf, math.inf
+    dm = 1.0 / np.abs(1.0 / (1.0 + H) - 0.5)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g_min = (1 - 0.5 * dm) / (1 + 0.5 * dm)
+        g_max = (1 + 0.5 * dm) / (1 - 0.5 * dm)
+        dgm = 20.0 * np.log10(np.minimum(1 / g_min, g_max))
+        dgm[np.isnan(dgm)] = math.inf
+        c = (1 + g_min * g_max) / (g_min + g_max)
+        dpm = np.where(np.abs(c) >= 1.0, math.inf, np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    dpm[np.isinf(g_max)] = 90.0
+    gm = float(np.min(dgm)) if not np.isinf(dgm).all() else math.inf
+    return float(np.min(dm)), gm, float(np.min(dpm))
 
 
 def loop_margins(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any],
@@ -328,7 +363,7 @@ def loop_margins(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     sl = sampled_loop(axis, arch, gains, interface)
     poles = sl.closed_loop_poles()
     rho = float(np.max(np.abs(poles))) if poles.size else 0.0
-    loops = {LOOP_NAMES[c]: _one_loop(sl.broken_at(c), sl.dt, n_freq, disk=disk) for c in sl.commands}
+    loops = {LOOP_NAMES[c]: _one_loop(sl.broken_matrices(c), sl.dt, n_freq, disk=disk) for c in sl.commands}
     if rho >= 1.0:  # already unstable: no extra delay keeps it stable
         loops = {k: replace(m, delay_s=0.0) for k, m in loops.items()}
     return Margins(loops=loops, stable=bool(rho < 1.0), spectral_radius=rho, interface=interface)

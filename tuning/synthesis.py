@@ -121,13 +121,12 @@ def synthesis_plant(axis: AxisPlant, arch: str | Architecture, weights, *, lag=N
 
 
 def generalized_plant(axis: AxisPlant, arch: str | Architecture, weights, *, lag=None):
-    """:func:`synthesis_plant` as a :class:`mmtool.tuning.generalized.GeneralizedPlant`."""
-    import control
-
+    """:func:`synthesis_plant` as a :class:`mmtool.tuning.generalized.GeneralizedPlant` (its ``P`` the
+    matrices ``(A, B, C, D)``; :meth:`SynthesisPlant.ss` gives the python-control system)."""
     from .generalized import GeneralizedPlant
 
     sp = synthesis_plant(axis, arch, weights, lag=lag)
-    return GeneralizedPlant(P=control.ss(sp.A, sp.B, sp.C, sp.D), nw=sp.nw, nu=sp.nu)
+    return GeneralizedPlant(P=(sp.A, sp.B, sp.C, sp.D), nw=sp.nw, nu=sp.nu)
 
 
 #: Bounds of T_filter [s] in the H-infinity tuning (1 ms: the PDT1 pole stays below 160 Hz,
