@@ -552,6 +552,7 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
         f_prev = f
     if st["alpha"] > amax + 1e-7 * abs(amax):
         return x, math.inf, st, iters, "margin not met"
+    last_bfgs = msg
     # polish: SQP on the active peaks (handles several equal peaks and an active margin); where it
     # moved the point, BFGS again from there (a fresh inverse Hessian in the new region) and the
     # polish again, up to POLISH_ROUNDS polishes, while they improve
@@ -568,9 +569,11 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
         f, _, st = obj(xs)
         x = xs
         msg = f"{msg}; SQP polish {f_bfgs:.6g} -> {fs:.6g} in {its} iterations"
-        if rnd == POLISH_ROUNDS - 1:
+        if rnd == POLISH_ROUNDS - 1 or last_bfgs.startswith("line search failed"):
+            # BFGS ended at a kink, which the polish has settled: from the polished point BFGS
+            # would stop at the same kink again
             break
-        xb, fb, stb, it2, _ = _bfgs(obj, x, max_iter=max_iter, ftol=ftol)
+        xb, fb, stb, it2, last_bfgs = _bfgs(obj, x, max_iter=max_iter, ftol=ftol)
         iters += it2
         if not (fb < f and stb["alpha"] <= amax + 1e-7 * abs(amax)):
             break
