@@ -15,7 +15,7 @@ import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
 
-__all__ = ["sigma_max_grad", "abscissa_grad", "eig_grads"]
+__all__ = ["sigma_max_grad", "sigma_max_at", "abscissa_grad", "eig_grads"]
 
 
 def _vec_abcd(*Gs: np.ndarray) -> np.ndarray:
@@ -63,6 +63,22 @@ def sigma_max_grad(mats: list[np.ndarray], w: float) -> tuple[float, np.ndarray]
 
 
 _zgetrf, _zgetrs = scipy.linalg.lapack.get_lapack_funcs(("getrf", "getrs"), (np.zeros(1, complex),))
+
+
+def sigma_max_at(mats: list[np.ndarray], w: float) -> float:
+    """``sigma_max(T(j w))`` alone (a lower bound of the norm; ``w = inf``: ``sigma_max(D)``;
+    ``inf`` where ``j w`` is a pole)."""
+    A, B, C, D = mats
+    n = A.shape[0]
+    if not math.isfinite(w):
+        return _top_singular(D.astype(complex))[0]
+    M = -A.astype(complex)
+    M.flat[::n + 1] += 1j * w
+    lu, piv, info = _zgetrf(M, overwrite_a=True)
+    if info != 0:
+        return math.inf
+    X, _ = _zgetrs(lu, piv, B.astype(complex))
+    return _top_singular(C @ X + D)[0]
 
 
 def _top_singular(T: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:

@@ -72,7 +72,7 @@ import numpy as np
 from ..architectures.controller import Controller
 from ..errors import OptionError, UnstableError
 from ..progress import report
-from .derivatives import abscissa_grad, sigma_max_grad
+from .derivatives import abscissa_grad, sigma_max_at, sigma_max_grad
 from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
 from .hinfnorm import norm_of
 from .polish import minimax_sqp
@@ -162,7 +162,6 @@ class _Problem:
         K = controller.ss(theta)
         self.plants = plants
         self.parts = [p.partition() for p in plants]
-        self.funcs = []
         self.shapes = []
         self._buffers = []
         self._arg = np.zeros(nf)
@@ -171,7 +170,6 @@ class _Problem:
             mats = [ca.SX(M) for M in (Acl, Bcl, Ccl, Dcl)]
             vec = ca.vertcat(*[ca.vec(M) for M in mats])
             jac = ca.jacobian(vec, xs)
-            self.funcs.append(ca.Function("cl", [xs], [vec, jac]))
             self.shapes.append([M.shape for M in mats])
             # dense outputs written straight into numpy arrays (casadi's FunctionBuffer): converting
             # the DM results element by element cost more than evaluating them
@@ -205,6 +203,8 @@ class _Objective:
         self.mu = 0.0
         self.phase = 1
         self.evals = 0
+        self.screened = 0
+        self._peaks: list[float] | None = None  # per plant, the peak frequency of the latest exact evaluation
 
     def state(self, x: np.ndarray) -> dict[str, Any]:
         v, dv = self.tr.to_v(x)
@@ -225,12 +225,28 @@ class _Objective:
         full[:G.size] = G.T.ravel()
         return (full @ jac) * st["dv"]
 
-    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray, dict[str, Any]]:
+    def __call__(self, x: np.ndarray, bound: float | None = None) -> tuple[float, np.ndarray | None, dict[str, Any]]:
+        """``(f, gradient, state)`` at ``x``.
+
+        With ``bound`` (the line search's sufficient-decrease level): where a lower bound of
+        ``f`` -- ``sigma_max`` of every plant at its peak frequency of the latest exact
+        evaluation, plus the penalty -- already exceeds ``bound``, that lower bound is returned
+        with gradient ``None``: the trial step fails the test whatever the exact value, and the
+        exact norms (AB13DD, most of an evaluation's cost) are not needed to decide it.
+        """
         st = self.state(x)
         if self.phase == 1:
             return st["alpha"], self.galpha(st), st
         if not math.isfinite(st["alpha"]) or st["alpha"] >= -1e-9:
             return math.inf, np.zeros_like(x), st
+        pen = self.mu * max(st["alpha"] - self.amax, 0.0)
+        if bound is not None and self._peaks is not None:
+            lb = -math.inf
+            for (mats, _), w in zip(st["res"], self._peaks):
+                lb = max(lb, sigma_max_at(mats, w))
+                if lb + pen > bound:
+                    self.screened += 1
+                    return lb + pen, None, st
         gams, peaks = [], []
         for (mats, _), a in zip(st["res"], st["alphas"]):
             g, w = norm_of(*mats, 1e-8)
@@ -238,6 +254,7 @@ class _Objective:
                 return math.inf, np.zeros_like(x), st
             gams.append(g)
             peaks.append(w)
+        self._peaks = peaks
         k = int(np.argmax(gams))
         # the subgradient of the worst plant's norm only (the others are not used)
         mats, jac = st["res"][k]
@@ -298,8 +315,8 @@ def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -ma
         ok = False
         for _ in range(line_steps):
             xt = x + t * d
-            ft, gt, stt = fun(xt)
-            if not (ft <= f + c1 * t * gd):
+            ft, gt, stt = fun(xt, f + c1 * t * gd)
+            if gt is None or not (ft <= f + c1 * t * gd):  # gt None: f(xt) above the level for sure
                 hi_t = t
             elif not (float(gt @ d) >= c2 * gd):
                 lo_t = t

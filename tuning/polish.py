@@ -173,7 +173,7 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
     """
     n = x.size
     kpk, keig = 12, 6
-    qp = _QP(n, len(prob.funcs) * (kpk + keig))
+    qp = _QP(n, len(prob.shapes) * (kpk + keig))
 
     def evaluate(x):
         v, dv = tr.to_v(x)
