@@ -197,11 +197,25 @@ def test_warm_start_determinism_and_userblock():
     assert ru.gamma == pytest.approx(warm.gamma, rel=1e-6)
 
 
-def test_parallel_starts_give_the_serial_result():
+def test_parallel_starts_give_the_serial_result(monkeypatch):
     """jobs only spreads the starts over processes: every start and the pick are the same."""
+    import multiprocessing.pool
+
+    import mmtool.tuning.hinfstruct as hs
+
     gp, ctrl = siso_plant(), pdt1_controller(T_fixed=False)
     r1 = hinfstruct(gp, ctrl, starts=4, seed=3, jobs=1)
+    monkeypatch.setattr(hs, "FORK_COST_S", 0.0)  # fork whatever a start costs
+    pools = []
+    real_pool = multiprocessing.pool.Pool.__init__
+
+    def counting(self, *a, **k):
+        pools.append(a[0] if a else k.get("processes"))
+        real_pool(self, *a, **k)
+
+    monkeypatch.setattr(multiprocessing.pool.Pool, "__init__", counting)
     r2 = hinfstruct(gp, ctrl, starts=4, seed=3, jobs=2)
+    assert pools == [2]  # the three starts after the first ran in two worker processes
     assert r1.values == r2.values and r1.gamma == r2.gamma and r1.starts == r2.starts
     assert r1.iterations == r2.iterations and r1.message == r2.message
     with pytest.raises(OptionError, match="jobs"):

@@ -101,7 +101,10 @@ def test_secant_trial_stays_inside_the_bracket_and_closes_it():
     assert _next_trial(10.0, 40.0, 0.5, 0.9, tol) == pytest.approx(20.0)
 
 
-def test_weight_loop_with_two_jobs_is_the_serial_result():
+def test_weight_loop_with_two_jobs_is_the_serial_result(monkeypatch):
+    import mmtool.tuning.hinfstruct as hs
+
+    monkeypatch.setattr(hs, "FORK_COST_S", 0.0)  # rb's starts are too short to fork otherwise
     ws = paper_weights()
     r1 = weight_loop([AX], "rb", ws, rel_tol=0.05, starts=2, warm_starts=2, jobs=1)
     r2 = weight_loop([AX], "rb", ws, rel_tol=0.05, starts=2, warm_starts=2, jobs=2)

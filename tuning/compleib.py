@@ -47,13 +47,11 @@ class SofProblem:
         return self.matrices["C"].shape[0]
 
     def plant(self) -> GeneralizedPlant:
-        """The generalized plant (inputs ``[w; u]``, outputs ``[z; y]``)."""
-        import control
-
+        """The generalized plant (inputs ``[w; u]``, outputs ``[z; y]``; ``P`` as matrices)."""
         M = self.matrices
         D22 = M.get("D22", np.zeros((self.ny, self.nu)))
-        P = control.ss(M["A"], np.hstack([M["B1"], M["B"]]), np.vstack([M["C1"], M["C"]]),
-                       np.block([[M["D11"], M["D12"]], [M["D21"], D22]]))
+        P = (M["A"], np.hstack([M["B1"], M["B"]]), np.vstack([M["C1"], M["C"]]),
+             np.block([[M["D11"], M["D12"]], [M["D21"], D22]]))
         return GeneralizedPlant(P, nw=M["B1"].shape[1], nu=self.nu, ny=self.ny, name=self.name)
 
     def controller(self) -> Controller:

@@ -386,7 +386,9 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         Relative decrease over 8 iterations below which a start stops.
     jobs : int, keyword-only
         Worker processes for the starts (``0``: one per CPU; forked, so only where the
-        platform forks).  The result does not depend on it.
+        platform forks).  The first start runs in this process, and the others are forked
+        only when its time says the parallel run saves more than a pool costs
+        (:data:`FORK_COST_S`).  The result does not depend on it.
     progress : callable, optional
         ``progress("hinfstruct start", k, starts)``: ``k = 0`` before the first start, then
         after every start (:mod:`mmtool.progress`).
@@ -484,17 +486,27 @@ def _start(k: int):
 
 def _run_starts(prob: _Problem, tr: BoundedTransform, xstarts: Sequence[np.ndarray], amax: float,
                 max_iter: int, ftol: float, jobs: int):
-    """``_solve_one`` of every start, in order; over ``jobs`` forked processes when ``jobs > 1``.
+    """``_solve_one`` of every start, in order; the first in this process, the others over ``jobs``
+    forked processes when ``jobs > 1`` and forking pays.
 
     Every start is a deterministic function of its start point (drawn beforehand from the
     seed), so the results, and the start :func:`hinfstruct` picks (the first best), do not
-    depend on ``jobs``.  Yields ``(x, f, {"alpha": ...}, iterations, message)`` per start.
+    depend on ``jobs``.  Starting a pool of forked workers costs about :data:`FORK_COST_S`; the
+    first start's time tells whether running the others in parallel saves more than that (a
+    one-parameter rb solve's starts take 20 ms each, and forking made it slower).  Yields
+    ``(x, f, {"alpha": ...}, iterations, message)`` per start.
     """
     global _WORK
     n = len(xstarts)
-    jobs = min(resolve_jobs(jobs), n)
-    if jobs <= 1 or not _can_fork():
-        for xs in xstarts:
+    t0 = time.perf_counter()
+    x, f, st, iters, msg = _solve_one(prob, tr, xstarts[0], amax, max_iter, ftol)
+    yield x, f, {"alpha": st["alpha"]}, iters, msg
+    if n == 1:
+        return
+    per_start = time.perf_counter() - t0
+    jobs = min(resolve_jobs(jobs), n - 1)
+    if jobs <= 1 or not _can_fork() or per_start * (n - 1) * (1.0 - 1.0 / jobs) < FORK_COST_S:
+        for xs in xstarts[1:]:
             x, f, st, iters, msg = _solve_one(prob, tr, xs, amax, max_iter, ftol)
             yield x, f, {"alpha": st["alpha"]}, iters, msg
         return
@@ -503,9 +515,15 @@ def _run_starts(prob: _Problem, tr: BoundedTransform, xstarts: Sequence[np.ndarr
     _WORK = (prob, tr, list(xstarts), amax, max_iter, ftol)
     try:
         with multiprocessing.get_context("fork").Pool(jobs) as pool:
-            yield from pool.imap(_start, range(n), chunksize=1)
+            yield from pool.imap(_start, range(1, n), chunksize=1)
     finally:
         _WORK = None
+
+
+#: What starting a pool of forked workers and collecting its results costs [s] (measured on the
+#: tuning problems, 2-core machine: 0.1-0.15 s); :func:`_run_starts` forks only where the
+#: parallel starts are expected to save more.
+FORK_COST_S = 0.15
 
 
 def resolve_jobs(jobs: int) -> int:
