@@ -24,7 +24,7 @@ robust     see the docstring of the commit / docs/tuning.md
 =========  =======  ==========  ========  =========  ======
 
     .venv/bin/python benchmarks/tune_speed.py [--cases unified lf rb robust] [--jobs 0]
-        [--baseline-rev 522d187] [--no-baseline]
+        [--baseline-rev 522d187] [--robust-baseline-rev dabbb1c] [--no-baseline]
 """
 
 from __future__ import annotations
@@ -51,10 +51,14 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", default=["unified", "lf", "rb", "robust"], choices=list(CASES))
     ap.add_argument("--jobs", type=int, default=0, help="--jobs of the new tree (the baseline has none)")
     ap.add_argument("--baseline-rev", default="522d187")
+    ap.add_argument("--robust-baseline-rev", default="dabbb1c",
+                    help="baseline of the robust case (522d187 takes over an hour there; dabbb1c is the "
+                         "revision before the second speed change)")
     ap.add_argument("--no-baseline", action="store_true")
     a = ap.parse_args()
-    base = None if a.no_baseline else checkout(a.baseline_rev)
-    print(f"mmtool tune, X axis; new: this tree (--jobs {a.jobs}); baseline: {a.baseline_rev}")
+    bases = {} if a.no_baseline else {rev: checkout(rev) for rev in {a.baseline_rev, a.robust_baseline_rev}}
+    print(f"mmtool tune, X axis; new: this tree (--jobs {a.jobs}); baseline: {a.baseline_rev} "
+          f"(robust: {a.robust_baseline_rev})")
     hdr = (f"{'case':8} {'tree':8} {'load':>5} {'seconds':>8} {'target':>6} {'wco_F_hz':>9} {'gamma':>8} "
            f"{'bw_hz':>8} {'solves':>6} {'stable':>6}")
     print(hdr)
@@ -63,6 +67,7 @@ def main() -> None:
         plant, opts = CASES[case]
         args = ["tune", str(plant), *opts, "--axis", "x", "-q"]
         rows = {}
+        base = bases.get(a.robust_baseline_rev if case == "robust" else a.baseline_rev)
         runs = [("new", None, args + ["--jobs", str(a.jobs)])] + ([] if base is None else [("baseline", base, args)])
         for tree, path, argv in runs:
             ld = load()

@@ -177,3 +177,40 @@ def test_bandwidth_edges_and_errors():
         bandwidth((np.eye(2) * -1, np.eye(2), np.eye(2), np.zeros((2, 2))))
     with pytest.raises(DataError, match="tuple"):
         bandwidth(control.tf([1.0], [1.0, 1.0]))
+
+
+@pytest.mark.parametrize("case", ["linear", "cubic", "atan", "log-magnitude"])
+def test_find_root_agrees_with_scipy_brentq(case):
+    from scipy.optimize import brentq
+
+    from mmtool.lti.roots import find_root
+
+    f = {"linear": lambda x: 3.0 * x - 1.0,
+         "cubic": lambda x: (x - 0.3) ** 3 + 0.01 * (x - 0.3),
+         "atan": lambda x: math.atan(4.0 * (x - 2.0)) * math.exp(0.1 * x),
+         "log-magnitude": lambda lf: math.log(abs(1.0 / (1.0 + 1j * math.exp(lf) / 30.0))) + 0.5 * math.log(2.0)}[case]
+    a, b = {"log-magnitude": (0.0, 8.0)}.get(case, (-1.0, 3.0))
+    x = find_root(f, a, b, xtol=1e-13)
+    assert x == pytest.approx(brentq(f, a, b, xtol=1e-13), abs=1e-12)
+    assert abs(f(x)) < 1e-10
+
+
+def test_find_root_needs_a_bracket_and_golden_max_finds_a_peak():
+    from mmtool.lti.roots import find_root, golden_max
+
+    with pytest.raises(DataError, match="same sign.*bracket"):
+        find_root(lambda x: x * x + 1.0, -1.0, 1.0, xtol=1e-12)
+    assert find_root(lambda x: x - 2.0, 2.0, 5.0, xtol=1e-12) == 2.0  # a zero at an end
+    x, v = golden_max(lambda x: -(x - 0.37) ** 2 + 5.0, 0.0, 1.0, xtol=1e-9)
+    assert x == pytest.approx(0.37, abs=1e-7) and v == pytest.approx(5.0, abs=1e-14)  # x to sqrt(eps): flat top
+
+
+def test_tustin_is_scipy_cont2discrete_bilinear():
+    from mmtool.lti.hold import tustin
+
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(4, 4)) - 3 * np.eye(4)
+    B, C, D = rng.normal(size=(4, 2)), rng.normal(size=(3, 4)), rng.normal(size=(3, 2))
+    ref = scipy.signal.cont2discrete((A, B, C, D), 1e-3, method="bilinear")[:4]
+    for M, R in zip(tustin(A, B, C, D, 1e-3), ref):
+        np.testing.assert_allclose(M, R, rtol=1e-13, atol=1e-15)

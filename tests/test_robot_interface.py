@@ -302,3 +302,14 @@ def test_manual_recipe_stops_where_the_delay_margin_binds(ax):
     assert r.gains["k_p"] < free.gains["k_p"]
     assert need <= r.margins.loops["macro"].delay_s < 1.05 * need
     assert any(n.startswith("step 2 stopped below the 10 % overshoot target by a requirement") for n in r.notes)
+
+
+@pytest.mark.parametrize("order", range(1, 9))
+def test_pade_coefficients_are_python_controls_exact_integers(order):
+    from mmtool.tuning.interface import _pade_unit
+
+    num, den = _pade_unit(order)
+    n_ref, d_ref = (np.asarray(v, float) for v in control.pade(1.0, order))
+    np.testing.assert_allclose(num, n_ref, rtol=1e-14)
+    np.testing.assert_allclose(den, d_ref, rtol=1e-14)
+    assert den[0] == 1.0 and np.all(num == np.round(num)) and np.all(den == np.round(den))
