@@ -269,12 +269,21 @@ def _one_loop(L: tuple[np.ndarray, ...], T: float, n_freq: int, *, disk: bool = 
 
     resp = StateSpaceResponse(*L)
     H_at = lambda x: resp.at(np.exp(1j * np.atleast_1d(x) * T))[:, 0, 0]  # noqa: E731
+    A, B, C, D = L
+    eye = np.eye(A.shape[0])
+
+    def H1(x: float) -> complex:
+        """L at one frequency by one LU solve (the root finder's evaluations: the vectorized
+        Schur evaluation costs a Python loop over the states per call)."""
+        z = complex(np.exp(1j * x * T))
+        return complex((C @ np.linalg.solve(z * eye - A, B) + D)[0, 0])
+
     w_all = margin_grid(T)
     H_all = H_at(w_all)
     # gain crossovers |L| = 1 and phase crossovers (L on the negative real axis), located on the
     # dense grid and refined on the exact response
-    wgc = _roots(lambda x: float(np.log(np.abs(H_at(x)[0]))), w_all, np.log(np.abs(H_all)))
-    wpc = _roots(lambda x: float(H_at(x)[0].imag), w_all, H_all.imag, ok=H_all.real < 0)
+    wgc = _roots(lambda x: math.log(abs(H1(x))), w_all, np.log(np.abs(H_all)))
+    wpc = _roots(lambda x: H1(x).imag, w_all, H_all.imag, ok=H_all.real < 0)
     if wpc.size:
         wpc = wpc[H_at(wpc).real < 0]
     if wgc.size:
