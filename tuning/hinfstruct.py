@@ -16,7 +16,9 @@ minimized by BFGS with a weak-Wolfe line search, which Lewis & Overton show to
 work on nonsmooth, locally Lipschitz functions (the method of HIFOO):
 
 * ``f`` is evaluated exactly (SLICOT AB13DD, :func:`~mmtool.tuning.hinfnorm.hinf_norm`),
-  which also gives the peak frequency ``w*``;
+  which also gives the peak frequency ``w*``; a line-search trial whose lower bound
+  (``sigma_max`` of every plant at its latest peak frequency) already fails the
+  sufficient-decrease test is rejected without it;
 * its gradient is that of ``sigma_max(T(j w*))``: ``Re(u1^H dT v1)`` with the
   top singular vectors, chained through the derivatives of the closed-loop
   matrices ``(A_cl, B_cl, C_cl, D_cl)`` with respect to the parameters, which
@@ -29,12 +31,16 @@ work on nonsmooth, locally Lipschitz functions (the method of HIFOO):
 * bounds and log scaling by the MINUIT / lmfit variable transformations
   (``sin`` for two-sided bounds, ``sqrt(x^2 + 1) - 1`` for one-sided), so the
   optimizer runs unconstrained (:mod:`~mmtool.tuning.transform`);
-* multistart: the initial values (or ``init``) plus seeded random starts;
+* multistart: the initial values (or ``init``) plus seeded random starts; each start runs BFGS
+  (weak-Wolfe line search of at most 12 trial steps) until its relative decrease over 8
+  iterations falls below 1e-6 or its line search fails at a kink, then the polish below, then,
+  where the polish moved the point and BFGS had been cut short rather than stopped at a kink,
+  BFGS and the polish again (at most three polishes);
 * polish (the epigraph form of Apkarian & Noll on an adaptive frequency set): from the
   BFGS point, a trust-region SQP linearizes every local peak of ``sigma_max`` within 50 %
   of the worst (found on a modal frequency grid and refined) for every plant, and the
   rightmost closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t,
-  alpha_i + h_i d <= abscissa_max`` (casadi ``conic`` with HiGHS, DAQP where HiGHS fails;
+  alpha_i + h_i d <= abscissa_max`` (casadi ``conic`` with DAQP, HiGHS where DAQP fails;
   damped-BFGS Hessian of the Lagrangian) and accepts a step only if the exact AB13DD norm
   decreases and the margin holds (a step that breaks the margin through the curvature of the
   abscissa is re-solved with a second-order correction first).  This settles optima with

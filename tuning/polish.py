@@ -5,7 +5,7 @@ result of :func:`~mmtool.tuning.hinfstruct.hinfstruct`), a trust-region SQP line
 local peak of ``sigma_max`` within 50 % of the worst (found on a frequency grid evaluated by
 :class:`mmtool.lti.freqresp.StateSpaceResponse`, and refined, :func:`_peaks`) for every plant, and the rightmost
 closed-loop eigenvalues, solves ``min t + d'Hd/2, f_k + g_k d <= t, alpha_i + h_i d <=
-abscissa_max`` (casadi ``conic`` with HiGHS, DAQP where HiGHS fails; damped-BFGS Hessian of
+abscissa_max`` (casadi ``conic`` with DAQP, HiGHS where DAQP fails; damped-BFGS Hessian of
 the Lagrangian) and accepts a step only if the exact AB13DD norm decreases and the margin
 holds.  This settles optima with several equal peaks, where BFGS alone stalls.  On an active
 margin the QP's step ends on the linearized margin, which the curved spectral abscissa then
@@ -166,7 +166,7 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
     """Trust-region SQP on the active peaks (epigraph form over the enriched frequency set).
 
     Each iteration linearizes every local peak of every plant within 50 % of the worst one and
-    the rightmost closed-loop eigenvalues, solves the QP (casadi conic, HiGHS or DAQP) with a
+    the rightmost closed-loop eigenvalues, solves the QP (casadi conic, DAQP or HiGHS) with a
     damped-BFGS Hessian of the Lagrangian, and accepts the step if the exact worst-case norm
     (AB13DD) decreases with the margin kept (a step that breaks the margin is first re-solved with the
     margin rows corrected for its curvature, up to 3 times).  Returns (x, f, iterations).
