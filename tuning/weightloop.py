@@ -222,8 +222,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         if rejected and rejected[-1][0] == w and not feas:
             history[i]["rejected"] = rejected[-1][1]
         cache[w], oks[w] = (g, th, feas, gs, ab), ok
-        report(progress, stage, len(history), len(history))
-        return feas
+        return feas  # no report of its own: the point was counted; its starts report theirs
 
     def expand_up(lo: float) -> tuple[float, float | None]:
         """Steps of 4 up from the feasible ``lo`` to the first infeasible point (or ``w_max``)."""
