@@ -27,15 +27,17 @@ _KERNEL = None
 def _df2t(b, a, x, z, y):
     n = b.shape[0] - 1
     a0 = a[0]
+    bn = b / a0  # the quotients once, not per sample: the same values, so the same bits
+    an = a / a0
     for k in range(x.shape[0]):
         xk = x[k]
         if n > 0:
-            yk = z[0] + b[0] / a0 * xk
+            yk = z[0] + bn[0] * xk
             for i in range(n - 1):
-                z[i] = z[i + 1] + xk * (b[i + 1] / a0) - yk * (a[i + 1] / a0)
-            z[n - 1] = xk * (b[n] / a0) - yk * (a[n] / a0)
+                z[i] = z[i + 1] + xk * bn[i + 1] - yk * an[i + 1]
+            z[n - 1] = xk * bn[n] - yk * an[n]
         else:
-            yk = xk * (b[0] / a0)
+            yk = xk * bn[0]
         y[k] = yk
 
 

@@ -2,6 +2,10 @@
 
 The matrix exponentials, solves and Gram products here are tiny (a few states) or memory bound;
 multi-threaded OpenBLAS makes each such call up to ~1000x slower on a loaded machine.
+
+The BLAS libraries are looked up once per process (one :class:`threadpoolctl.ThreadpoolController`,
+after numpy's and scipy's BLAS are loaded): a fresh ``threadpool_limits`` scans every loaded
+shared library, about 3 ms, which was a quarter of ``mmtool identify`` (2000 calls).
 """
 
 from __future__ import annotations
@@ -11,11 +15,24 @@ import functools
 __all__ = ["one_blas_thread", "single_blas_thread"]
 
 
-def one_blas_thread():
-    """Context manager limiting BLAS to one thread (:func:`threadpoolctl.threadpool_limits`)."""
-    from threadpoolctl import threadpool_limits
+_CONTROLLER = None
 
-    return threadpool_limits(limits=1, user_api="blas")
+
+def _controller():
+    """The process's :class:`threadpoolctl.ThreadpoolController` (built on first use)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        import scipy.linalg  # noqa: F401  (loads scipy's own BLAS before the one scan)
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER
+
+
+def one_blas_thread():
+    """Context manager limiting BLAS to one thread (``ThreadpoolController.limit``, the
+    controller of :func:`threadpoolctl.threadpool_limits` built once per process)."""
+    return _controller().limit(limits=1, user_api="blas")
 
 
 def single_blas_thread(func):

@@ -106,7 +106,9 @@ def _fit_ar(v: np.ndarray, dof_factor: float = 1.0):
     E = r[0]
     for p in range(1, pmax + 1):
         k = -float(np.dot(a, r[p:0:-1])) / E
-        a = np.r_[a, 0.0] + k * np.r_[a, 0.0][::-1]
+        ext = np.zeros(p + 1)  # [a, 0] (np.r_ cost more than the recursion itself)
+        ext[:p] = a
+        a = ext + k * ext[::-1]
         E *= 1.0 - k * k
         if E <= 0:
             break
