@@ -25,6 +25,13 @@ The PDF is deterministic: identical inputs give identical bytes (``CreationDate=
 fixed producer in the metadata; matplotlib's PDF backend adds nothing else that varies).
 It is written atomically (temporary file, then renamed over the destination).
 
+Speed: a page's layout is computed once, by its layout engine (:func:`_laid_out`), instead of
+the full draw without output that ``savefig`` makes for it before the real one.  With
+``jobs > 1`` (POSIX, ``fork``) worker processes build the figures and compute their layouts
+while this process writes the pages, in order, into the one PDF: the pages arrive pickled
+with their positions fixed, and the bytes are the same as with ``jobs = 1``
+(``tests/test_report.py``, ``benchmarks/run_phases.py``).
+
 The report draws what it is given and simulates nothing: the identification pages show the
 time series, FRF and models the identification stored (``report_traces``; a results file
 without them, an older mmtool's, gets a note on the title page and no time-series or Bode
@@ -258,10 +265,69 @@ def _title_lines(plant, identify, tunes, experiments, sources, missing) -> list[
     return lines
 
 
+def _laid_out(fig):
+    """``fig`` with its layout engine's positions computed once, with the PDF backend's text
+    metrics, and then fixed (layout engine ``"none"``).
+
+    ``savefig`` would do the same inside a full draw without output before the real draw
+    (matplotlib ``print_figure``); the layout engine alone gives the same positions, so the
+    page's bytes do not change."""
+    from matplotlib.backends.backend_pdf import FigureCanvasPdf
+
+    engine = fig.get_layout_engine()
+    if engine is not None and fig.axes:
+        FigureCanvasPdf(fig)  # the layout measures text as the PDF does (not as the default PNG canvas)
+        engine.execute(fig)
+        fig.set_layout_engine(None)  # None, not "none": savefig then skips its own pre-draw
+    return fig
+
+
+_FORKED_FIGURES: list = []  # the page list a forked worker of _pages reads (set before the fork)
+
+
+def _forked_page(i: int):
+    """Worker of :func:`_pages`: page ``i`` built and laid out (returned pickled by the pool)."""
+    fn, a, kw = _FORKED_FIGURES[i][1]
+    return _laid_out(fn(*a, **kw))
+
+
+class _pages:
+    """Context manager: an iterator over the laid-out figures of ``figures`` (``(name, (fn,
+    args, kwargs))``), in order; with ``jobs > 1`` and ``fork`` available they are built in
+    ``jobs`` worker processes, otherwise here, one at a time."""
+
+    def __init__(self, figures, jobs: int):
+        self.figures, self.jobs, self.pool = figures, jobs, None
+
+    def __enter__(self):
+        import multiprocessing
+
+        global _FORKED_FIGURES
+        if self.jobs > 1 and len(self.figures) > 1 and "fork" in multiprocessing.get_all_start_methods():
+            from concurrent.futures import ProcessPoolExecutor
+
+            _FORKED_FIGURES = self.figures
+            self.pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(self.figures)),
+                                            mp_context=multiprocessing.get_context("fork"))
+            return self.pool.map(_forked_page, range(len(self.figures)))
+        return (_laid_out(fn(*a, **kw)) for _, (fn, a, kw) in self.figures)
+
+    def __exit__(self, *exc):
+        global _FORKED_FIGURES
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            _FORKED_FIGURES = []
+        return False
+
+
 def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[Any] = (),
                   experiments: Any = None, sources: Mapping[str, Any] | None = None,
-                  title: str = "mmtool report", progress: Progress | None = None) -> tuple[bytes, ReportResult]:
-    """Build the PDF in memory; returns ``(bytes, ReportResult)`` (``path`` empty)."""
+                  title: str = "mmtool report", progress: Progress | None = None,
+                  jobs: int = 1) -> tuple[bytes, ReportResult]:
+    """Build the PDF in memory; returns ``(bytes, ReportResult)`` (``path`` empty).
+
+    ``jobs``: processes that build and lay out the pages (1: this one; the bytes do not depend
+    on it; see the module docstring)."""
     from matplotlib.backends.backend_pdf import PdfPages
 
     tunes = [as_dict(t) for t in tunes]
@@ -360,11 +426,10 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
     # deterministic output: no creation date, fixed producer
     meta = {"Title": title, "Author": "mmtool", "Creator": "mmtool report", "Producer": "mmtool (matplotlib)",
             "CreationDate": None}
-    with PdfPages(buf, metadata=meta) as pdf:
-        pdf.savefig(title_fig)
+    with PdfPages(buf, metadata=meta) as pdf, _pages(figures, jobs) as pages:
+        pdf.savefig(_laid_out(title_fig))
         report(progress, "report pages", 1, total)
-        for i, (name, (fn, a, kw)) in enumerate(figures):
-            fig = fn(*a, **kw)
+        for i, ((name, _), fig) in enumerate(zip(figures, pages)):
             pdf.savefig(fig)
             titles.append(name)
             del fig
@@ -377,7 +442,7 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
 def build_report(path: str | os.PathLike, *, plant: Any = None, identify: Any = None,
                  tunes: Sequence[Any] = (), experiments: Any = None,
                  sources: Mapping[str, Any] | None = None, title: str = "mmtool report",
-                 progress: Progress | None = None) -> ReportResult:
+                 progress: Progress | None = None, jobs: int = 1) -> ReportResult:
     """Write the report PDF to ``path`` atomically.
 
     Parameters
@@ -398,6 +463,9 @@ def build_report(path: str | os.PathLike, *, plant: Any = None, identify: Any = 
         Title of the report.
     progress : callable, optional
         ``progress("report pages", done, total)``.
+    jobs : int
+        Processes that build and lay out the pages (1: this one, 0: one per CPU; the PDF's bytes
+        do not depend on it).
 
     Returns
     -------
@@ -405,8 +473,10 @@ def build_report(path: str | os.PathLike, *, plant: Any = None, identify: Any = 
     """
     from ..io import atomic_write_bytes
 
+    if jobs == 0:
+        jobs = os.cpu_count() or 1
     data, res = render_report(plant=plant, identify=identify, tunes=tunes, experiments=experiments,
-                              sources=sources, title=title, progress=progress)
+                              sources=sources, title=title, progress=progress, jobs=jobs)
     atomic_write_bytes(path, data)
     return ReportResult(path=str(path), pages=res.pages, titles=res.titles, missing=res.missing,
                         n_bytes=res.n_bytes)

@@ -105,6 +105,34 @@ def test_deterministic_bytes(inputs):
     assert b"CreationDate" not in a
 
 
+def test_pages_built_in_worker_processes_give_the_same_bytes(inputs):
+    """jobs > 1: the figures are built and laid out in forked workers and arrive pickled; the
+    PDF must not change by a byte (nor by the layout computed outside savefig)."""
+    a, ra = render_report(**inputs)
+    b, rb = render_report(**inputs, jobs=2)
+    assert a == b and ra == rb
+
+
+def test_layout_once_gives_the_bytes_of_a_plain_savefig(inputs):
+    """The layout engine run once before savefig (reports.pdf._laid_out) writes the same page
+    as matplotlib's own savefig of the constrained-layout figure."""
+    import io
+
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from mmtool.reports.figures import step_responses
+    from mmtool.reports.pdf import _laid_out
+
+    def page(prepare):
+        buf = io.BytesIO()
+        with PdfPages(buf, metadata={"CreationDate": None}) as pdf:
+            pdf.savefig(prepare(step_responses(inputs["tunes"])))
+        return buf.getvalue()
+
+    assert step_responses(inputs["tunes"]).get_layout_engine() is not None
+    assert page(_laid_out) == page(lambda fig: fig)
+
+
 def test_nothing_but_the_title_page():
     data, r = render_report()
     assert r.pages == 1 == pdf_pages(data)
