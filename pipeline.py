@@ -97,10 +97,44 @@ def _tune_task(plant, arch: str, axis: str, method: str, opts: dict[str, Any]) -
     return tune(plant, arch=arch, axis=axis, method=method, **({} if method == "manual" else opts)).to_dict()
 
 
+def _experiment_pieces(kinds: Sequence[str], runs: int | None) -> list[tuple[tuple[str, ...], int | None, int]]:
+    """How one architecture's experiments are split over the worker processes (``jobs > 1``):
+    ``(kinds, runs, seed offset)`` per task.  The chirp (about 90 % of the time, its SRIVC fits)
+    runs one task per run, the other experiments in one task; only when ``bandwidth`` comes first,
+    so that the merged results keep the order of one :func:`run_experiments` call."""
+    from .emulator.experiments.runner import PAPER_RUNS
+
+    kinds = tuple(kinds)
+    if not kinds or kinds[0] != "bandwidth":
+        return [(kinds, runs, 0)] if kinds else []
+    n_bw = runs if runs is not None else PAPER_RUNS["bandwidth"]
+    pieces: list[tuple[tuple[str, ...], int | None, int]] = [(("bandwidth",), 1, i) for i in range(n_bw)]
+    if kinds[1:]:
+        pieces.append((kinds[1:], runs, 0))
+    return pieces
+
+
+def _merge_pieces(parts: list[dict[str, dict[str, Any]]], pieces) -> dict[str, dict[str, Any]]:
+    """One architecture's results from its :func:`_experiment_pieces` tasks' results (in order)."""
+    from .emulator.experiments.bandwidth import merge_bandwidth_results
+
+    out: dict[str, dict[str, Any]] = {}
+    bw = [part for part, (k, _, _) in zip(parts, pieces) if k == ("bandwidth",)]
+    if bw:
+        arch = next(iter(bw[0]["bandwidth"]))
+        out["bandwidth"] = {arch: merge_bandwidth_results([b["bandwidth"][arch] for b in bw])}
+    for part, (k, _, _) in zip(parts, pieces):
+        if k != ("bandwidth",):
+            for key, per_arch in part.items():
+                out.setdefault(key, {}).update(per_arch)
+    return out
+
+
 def _experiments_task(plants, arch: str, gains: dict[str, Any], kinds, axis: str, runs: int | None, seed: int,
                       quick: bool) -> dict[str, dict[str, Any]]:
-    """One architecture's experiments in a worker process of :func:`run_pipeline` (``jobs > 1``);
-    the same results as its part of one :func:`run_experiments` call over all architectures."""
+    """Experiments of one architecture (one piece of :func:`_experiment_pieces`) in a worker
+    process of :func:`run_pipeline` (``jobs > 1``); the same results as its part of one
+    :func:`run_experiments` call over all architectures."""
     from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.runner import run_experiments
 
@@ -249,6 +283,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf", opts)
                      for arch in PAPER_NAMES for a in tune_axes}
     exp_jobs: dict[str, Any] = {}
+    pieces = _experiment_pieces(kinds, n_runs)
     try:
         for arch in PAPER_NAMES:
             method = lf_method if arch == "lf" else "hinf"
@@ -267,7 +302,8 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
             tune_docs.extend(read_tune(files[f"tune_{arch}.json"]).results.values())
             if pool is not None and kinds:
                 g = read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants))
-                exp_jobs[arch] = pool.submit(_experiments_task, plants, arch, g, kinds, axis, n_runs, seed, quick)
+                exp_jobs[arch] = [pool.submit(_experiments_task, plants, arch, g, k, axis, r, seed + off, quick)
+                                  for k, r, off in pieces]
         seconds["tune"] = time.perf_counter() - t0
 
         # ---- experiments (jobs > 1: started above, each as soon as its architecture is tuned)
@@ -277,7 +313,8 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                 merged: dict[str, dict[str, Any]] = {}
                 for arch in PAPER_NAMES:
                     report(progress, f"experiments {arch}", 0, 1)
-                    for key, per_arch in exp_jobs[arch].result().items():
+                    parts = _merge_pieces([f.result() for f in exp_jobs[arch]], pieces)
+                    for key, per_arch in parts.items():
                         merged.setdefault(key, {}).update(per_arch)
                     report(progress, f"experiments {arch}", 1, 1)
                 res = {"results": merged, "table": comparison_table(merged)}

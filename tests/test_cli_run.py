@@ -122,11 +122,12 @@ def test_run_errors(tmp_path, args, code, message):
 
 @pytest.mark.slow
 def test_parallel_jobs_give_the_results_of_one_job(tmp_path):
-    # jobs > 1: tunes in worker processes, each architecture's experiments as soon as it is tuned
+    # jobs > 1: tunes in worker processes, each architecture's experiments as soon as it is tuned,
+    # its chirp runs one task each (merged by merge_bandwidth_results), the rest in one task
     docs = {}
     for jobs in (1, 2):
         out = tmp_path / f"j{jobs}"
-        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("collision",))
+        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("bandwidth", "collision"), runs=2)
         assert set(res.seconds) == {"identify", "tune", "experiments", "report"}
         docs[jobs] = {name: _without(json.loads((out / name).read_text()), ("seconds", "plant", "gains_files"))
                       for name in ("tune_unified.json", "tune_lf.json", "tune_rb.json", "experiments.json")}

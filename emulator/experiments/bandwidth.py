@@ -20,7 +20,7 @@ from ..metrics import cutoff_hz
 from ..plant import AxisEmulator, EmulatorConfig
 from .common import DEFAULT_CONFIG, Summary, check_positive, in_contact_state, noise_seeds, run_checked
 
-__all__ = ["BandwidthRun", "BandwidthResult", "bandwidth_experiment"]
+__all__ = ["BandwidthRun", "BandwidthResult", "bandwidth_experiment", "merge_bandwidth_results"]
 
 
 @dataclass(frozen=True)
@@ -239,3 +239,30 @@ def bandwidth_experiment(plant: AxisPlant, arch: str, gains: Mapping[str, Any], 
     return BandwidthResult(arch=arch, runs=tuple(out), cutoff_hz=Summary.of([r.cutoff_hz for r in out]),
                            frf_cutoff_hz=Summary.of([r.frf_cutoff_hz for r in out]), frf=frf_data,
                            order=out[0].order, settings=settings)
+
+
+def merge_bandwidth_results(parts) -> BandwidthResult:
+    """One :class:`BandwidthResult` from the results of calls over consecutive seeds (the same
+    plant, gains and settings; e.g. one call per run, in parallel processes): equal to the result
+    of one :func:`bandwidth_experiment` call over all their runs (each run starts from the same
+    state with its own seed, so it does not depend on the others).
+
+    Raises
+    ------
+    OptionError
+        No parts, or parts of different architectures, settings or non-consecutive seeds.
+    """
+    parts = list(parts)
+    if not parts:
+        raise OptionError("merge_bandwidth_results: no results given; pass at least one")
+    first = parts[0]
+    runs = tuple(r for p in parts for r in p.runs)
+    if any(p.arch != first.arch or p.settings != first.settings for p in parts):
+        raise OptionError("merge_bandwidth_results: the results differ in architecture or settings; merge "
+                          "only runs of one experiment")
+    if [r.seed for r in runs] != list(range(runs[0].seed, runs[0].seed + len(runs))):
+        raise OptionError(f"merge_bandwidth_results: seeds {[r.seed for r in runs]} are not consecutive; "
+                          f"pass the parts in seed order")
+    return BandwidthResult(arch=first.arch, runs=runs, cutoff_hz=Summary.of([r.cutoff_hz for r in runs]),
+                           frf_cutoff_hz=Summary.of([r.frf_cutoff_hz for r in runs]), frf=first.frf,
+                           order=runs[0].order, settings=first.settings)
