@@ -919,6 +919,8 @@ def report_cmd(
     experiments_file: Optional[Path] = typer.Option(None, "--experiments", metavar="EXPERIMENTS.json",
                                                     help="mmtool experiment ... --json output."),
     title: str = typer.Option("mmtool report", "--title", help="Title of the report."),
+    jobs: int = typer.Option(0, "--jobs", "-j", help="Processes that build the pages (0: one per CPU; "
+                                                      "the PDF is the same)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Assemble one PDF with every figure and table of the given results (missing parts are listed)."""
@@ -927,6 +929,8 @@ def report_cmd(
 
     if out.suffix.lower() != ".pdf":
         raise OptionError(f"--out {out}: the report is a PDF; give a path ending in .pdf")
+    if jobs < 0:
+        raise OptionError(f"--jobs {jobs}: give 0 (one per CPU) or a number of processes >= 1")
     if plant_file is None and identify_file is None and not tune_files and experiments_file is None:
         raise OptionError("nothing to report: give at least one of --identify RESULTS.json, --plant PLANT.json, "
                           "--tune TUNE.json, --experiments EXPERIMENTS.json")
@@ -934,7 +938,8 @@ def report_cmd(
                              experiments=experiments_file)
     with progress_renderer(True if quiet else None) as progress:
         r = build_report(out, plant=inp["plant"], identify=inp["identify"], tunes=inp["tunes"],
-                         experiments=inp["experiments"], sources=inp["sources"], title=title, progress=progress)
+                         experiments=inp["experiments"], sources=inp["sources"], title=title, progress=progress,
+                         jobs=jobs)
     echo(f"wrote {out}: {r.pages} pages, {r.n_bytes / 1e6:.2f} MB")
     for m in r.missing:
         echo(f"  not provided: {m}")
