@@ -919,8 +919,8 @@ def report_cmd(
     experiments_file: Optional[Path] = typer.Option(None, "--experiments", metavar="EXPERIMENTS.json",
                                                     help="mmtool experiment ... --json output."),
     title: str = typer.Option("mmtool report", "--title", help="Title of the report."),
-    jobs: int = typer.Option(0, "--jobs", "-j", help="Processes that build the pages (0: one per CPU; "
-                                                      "the PDF is the same)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Processes that build the pages (0: one per CPU; the "
+                                                      "PDF is the same; pays only with a core to spare)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Assemble one PDF with every figure and table of the given results (missing parts are listed)."""

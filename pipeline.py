@@ -162,8 +162,9 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         Worker processes (0: one per CPU): the identification's; with ``jobs > 1`` the tunes
         (architecture x axis) run in parallel too, and each architecture's experiments start
         as soon as its tunes are done, while the others are still tuned (results identical to
-        ``jobs = 1``; ``seconds["experiments"]`` is then the time after the last tune), and the
-        report's pages are built in worker processes (the same bytes).
+        ``jobs = 1``; ``seconds["experiments"]`` is then the time after the last tune).  The
+        report is written by this process (``build_report(jobs=...)`` pays only with a core to
+        spare: docs/contract.md, ``mmtool report``).
     axis : str
         Axis of the tuning and of the bandwidth, collision and trajectory experiments.
     seed : int
@@ -357,7 +358,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     setup = ident.manifest.setup.get("name") or Path(manifest).parent.name
     rep = build_report(wrote("report.pdf"), plant=plant, identify=ident_d, tunes=tune_docs, experiments=exp_doc,
                        sources=sources, title=f"mmtool report: {setup}" + (" (quick)" if quick else ""),
-                       progress=progress, jobs=workers)
+                       progress=progress)  # one process: the page workers pay only with a free core
     seconds["report"] = time.perf_counter() - t0
     return RunResult(out_dir=str(out), files=files, seconds=seconds,
                      bandwidth_hz={a: float(tunes[a][axis]["bandwidth_hz"] or float("nan")) for a in PAPER_NAMES},

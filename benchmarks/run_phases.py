@@ -7,7 +7,8 @@ baseline (``git archive`` into a temporary directory, :mod:`benchmarks._baseline
 ``identify``     ``mmtool identify data/default/manifest.toml --jobs J --json --report-json``
 ``bandwidth``    ``mmtool experiment bandwidth PLANT tune_unified tune_lf tune_rb --json`` (one
                  process: the SRIVC fits that are ~95 % of the experiments phase)
-``report``       ``mmtool report`` of the 40-page main job (this tree with ``--jobs J``)
+``report``       ``mmtool report`` of the 40-page main job (this tree with ``--jobs R``,
+                 ``--report-jobs``, default 1 as in ``mmtool run``)
 
 The tune files come from ``--inputs DIR`` (the folder of an earlier ``mmtool run``), or from one
 ``mmtool run data/default/manifest.toml --jobs J`` of this tree first (about 2 minutes), whose
@@ -19,7 +20,7 @@ Targets (issue "Tuning in seconds, and the whole run in under a minute", idle 2-
 identify <= 5 s, experiments <= 5 s, report <= 8 s of a run of 45 s or less.
 
     .venv/bin/python benchmarks/run_phases.py [--inputs DIR] [--jobs 2] [--baseline-rev main]
-        [--phases identify bandwidth report] [--run] [--repeat 1]
+        [--report-jobs 1] [--phases identify bandwidth report] [--run] [--repeat 1]
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def _without(d, keys=("seconds", "plant", "gains_files", "path", "source", "sour
     return d
 
 
-def _phase(name: str, tree: str, path: Path | None, inputs: Path, out: Path, jobs: int) -> tuple[float, object]:
+def _phase(name: str, tree: str, path: Path | None, inputs: Path, out: Path, jobs: int,
+           report_jobs: int = 1) -> tuple[float, object]:
     """Run phase ``name`` with ``tree``'s mmtool; (seconds, what must be equal between trees)."""
     out.mkdir(parents=True, exist_ok=True)
     if name == "identify":
@@ -74,7 +76,7 @@ def _phase(name: str, tree: str, path: Path | None, inputs: Path, out: Path, job
                 "--identify", str(inputs / "identify.json"), *sum((["--tune", str(inputs / f"tune_{a}.json")]
                                                                   for a in ARCHS), []),
                 "--experiments", str(inputs / "experiments.json"), "--title", "mmtool report: default", "-q"]
-        sec, _ = _mmtool(path, args + (["--jobs", str(jobs)] if tree == "new" else []))
+        sec, _ = _mmtool(path, args + (["--jobs", str(report_jobs)] if tree == "new" else []))
         return sec, (out / "report.pdf").read_bytes()
     raise SystemExit(f"unknown phase {name}")
 
@@ -91,6 +93,7 @@ def main() -> None:
     ap.add_argument("--inputs", type=Path, help="folder of an earlier mmtool run (plant, identify, tune_*, "
                                                  "experiments JSON); default: one mmtool run of this tree first")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--report-jobs", type=int, default=1, help="mmtool report --jobs of this tree")
     ap.add_argument("--baseline-rev", default="main")
     ap.add_argument("--phases", nargs="+", default=["identify", "bandwidth", "report"],
                     choices=["identify", "bandwidth", "report"])
@@ -112,7 +115,7 @@ def main() -> None:
             got = {}
             for tree, path in (("new", None), ("baseline", base)):
                 ld = load()
-                sec, val = _phase(name, tree, path, inputs, tmp / f"{name}-{tree}-{rep}", a.jobs)
+                sec, val = _phase(name, tree, path, inputs, tmp / f"{name}-{tree}-{rep}", a.jobs, a.report_jobs)
                 got[tree] = (sec, val)
                 print(f"{name:10} {tree:8} {ld:>5} {sec:8.1f}", flush=True)
             n, b = got["new"], got["baseline"]

@@ -30,7 +30,8 @@ the full draw without output that ``savefig`` makes for it before the real one. 
 ``jobs > 1`` (POSIX, ``fork``) worker processes build the figures and compute their layouts
 while this process writes the pages, in order, into the one PDF: the pages arrive pickled
 with their positions fixed, and the bytes are the same as with ``jobs = 1``
-(``tests/test_report.py``, ``benchmarks/run_phases.py``).
+(``tests/test_report.py``, ``benchmarks/run_phases.py``).  Pickling the pages costs about a
+third more CPU, so this pays only with a core to spare (docs/contract.md, ``mmtool report``).
 
 The report draws what it is given and simulates nothing: the identification pages show the
 time series, FRF and models the identification stored (``report_traces``; a results file
