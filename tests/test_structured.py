@@ -199,23 +199,24 @@ def test_warm_start_determinism_and_userblock():
 
 def test_parallel_starts_give_the_serial_result(monkeypatch):
     """jobs only spreads the starts over processes: every start and the pick are the same."""
-    import multiprocessing.pool
+    import multiprocessing.process
 
     import mmtool.tuning.hinfstruct as hs
 
     gp, ctrl = siso_plant(), pdt1_controller(T_fixed=False)
+    monkeypatch.setattr(hs, "_START_SECONDS", {})
     r1 = hinfstruct(gp, ctrl, starts=4, seed=3, jobs=1)
     monkeypatch.setattr(hs, "FORK_COST_S", 0.0)  # fork whatever a start costs
-    pools = []
-    real_pool = multiprocessing.pool.Pool.__init__
+    started = []
+    real_start = multiprocessing.process.BaseProcess.start
 
-    def counting(self, *a, **k):
-        pools.append(a[0] if a else k.get("processes"))
-        real_pool(self, *a, **k)
+    def counting(self):
+        started.append(self)
+        real_start(self)
 
-    monkeypatch.setattr(multiprocessing.pool.Pool, "__init__", counting)
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", counting)
     r2 = hinfstruct(gp, ctrl, starts=4, seed=3, jobs=2)
-    assert pools == [2]  # the three starts after the first ran in two worker processes
+    assert len(started) == 1  # one worker process shared the starts with this one
     assert r1.values == r2.values and r1.gamma == r2.gamma and r1.starts == r2.starts
     assert r1.iterations == r2.iterations and r1.message == r2.message
     with pytest.raises(OptionError, match="jobs"):

@@ -490,46 +490,140 @@ def _start(k: int):
     return x, f, {"alpha": st["alpha"]}, iters, msg
 
 
+def _share(counter, results) -> None:
+    """A forked worker of :func:`_run_starts`: takes the next start from the shared ``counter`` until
+    none is left, puts ``(k, result)`` on ``results``, then ``(None, None)``; an exception is
+    put as ``(-1, its text)`` so that the parent raises instead of waiting."""
+    import traceback
+
+    try:
+        n = len(_WORK[2])
+        while True:
+            with counter.get_lock():
+                k = counter.value
+                counter.value += 1
+            if k >= n:
+                break
+            results.put((k, _start(k)))
+    except BaseException:  # noqa: BLE001 - reported to the parent, which raises
+        results.put((-1, traceback.format_exc(limit=3)))
+        return
+    results.put((None, None))
+
+
 def _run_starts(prob: _Problem, tr: BoundedTransform, xstarts: Sequence[np.ndarray], amax: float,
                 max_iter: int, ftol: float, jobs: int):
-    """``_solve_one`` of every start, in order; the first in this process, the others over ``jobs``
-    forked processes when ``jobs > 1`` and forking pays.
+    """``_solve_one`` of every start, in order; shared by this process and ``jobs - 1`` forked ones
+    when ``jobs > 1`` and forking pays.
 
     Every start is a deterministic function of its start point (drawn beforehand from the
     seed), so the results, and the start :func:`hinfstruct` picks (the first best), do not
-    depend on ``jobs``.  Starting a pool of forked workers costs about :data:`FORK_COST_S`; the
-    first start's time tells whether running the others in parallel saves more than that (a
-    one-parameter rb solve's starts take 20 ms each, and forking made it slower).  Yields
-    ``(x, f, {"alpha": ...}, iterations, message)`` per start.
+    depend on ``jobs`` or on which process ran a start.  Whether the parallel run saves more
+    than starting the workers costs (:data:`FORK_COST_S`) is judged from the time a start took
+    in the last solve of the same size in this process, or, for the first one, from its own
+    first start, run alone (a one-parameter rb solve's starts take 20 ms each, and forking made
+    it slower).  The starts go to whichever process is free next (a shared counter), the
+    calling process included.  Yields ``(x, f, {"alpha": ...}, iterations, message)`` per start.
     """
     global _WORK
     n = len(xstarts)
-    t0 = time.perf_counter()
-    x, f, st, iters, msg = _solve_one(prob, tr, xstarts[0], amax, max_iter, ftol)
-    yield x, f, {"alpha": st["alpha"]}, iters, msg
-    if n == 1:
+    key = (sum(s[0][0] for s in prob.shapes), len(prob.free_idx), len(prob.shapes))
+    per_start = _START_SECONDS.get(key)
+    first = 0
+    if per_start is None:
+        t0 = time.perf_counter()
+        x, f, st, iters, msg = _solve_one(prob, tr, xstarts[0], amax, max_iter, ftol)
+        yield x, f, {"alpha": st["alpha"]}, iters, msg
+        per_start = _START_SECONDS[key] = time.perf_counter() - t0
+        first = 1
+    left = n - first
+    if left <= 0:
         return
-    per_start = time.perf_counter() - t0
-    jobs = min(resolve_jobs(jobs), n - 1)
-    if jobs <= 1 or not _can_fork() or per_start * (n - 1) * (1.0 - 1.0 / jobs) < FORK_COST_S:
-        for xs in xstarts[1:]:
-            x, f, st, iters, msg = _solve_one(prob, tr, xs, amax, max_iter, ftol)
+    jobs = min(resolve_jobs(jobs), left)
+    if jobs <= 1 or not _can_fork() or per_start * left * (1.0 - 1.0 / jobs) < FORK_COST_S:
+        for k in range(first, n):
+            t0 = time.perf_counter()
+            x, f, st, iters, msg = _solve_one(prob, tr, xstarts[k], amax, max_iter, ftol)
+            _START_SECONDS[key] = time.perf_counter() - t0
             yield x, f, {"alpha": st["alpha"]}, iters, msg
         return
     import multiprocessing
+    import queue
 
+    ctx = multiprocessing.get_context("fork")
+    counter = ctx.Value("i", first)
+    results = ctx.Queue()
     _WORK = (prob, tr, list(xstarts), amax, max_iter, ftol)
+    procs = [ctx.Process(target=_share, args=(counter, results), daemon=True) for _ in range(jobs - 1)]
+    done: dict[int, Any] = {}
+    nxt = first
     try:
-        with multiprocessing.get_context("fork").Pool(jobs) as pool:
-            yield from pool.imap(_start, range(1, n), chunksize=1)
+        for p in procs:
+            p.start()
+        running = len(procs)
+
+        def drain(block: bool) -> None:
+            """Collect the workers' results: all that are there (``block`` False), or at least one."""
+            nonlocal running
+            while running:
+                try:
+                    k, out = results.get(timeout=0.5) if block else results.get_nowait()
+                except queue.Empty:
+                    if not block:
+                        return
+                    if not any(p.is_alive() for p in procs) and results.empty():
+                        raise RuntimeError("hinfstruct: a worker process ended without its results")
+                    continue
+                if k is None:
+                    running -= 1
+                elif k == -1:
+                    raise RuntimeError(f"hinfstruct: a worker process failed:\n{out}")
+                else:
+                    done[k] = out
+                if block:
+                    return
+
+        spent, mine = 0.0, 0
+        while True:  # this process takes starts too
+            with counter.get_lock():
+                k = counter.value
+                counter.value += 1
+            if k >= n:
+                break
+            t0 = time.perf_counter()
+            done[k] = _start(k)
+            spent, mine = spent + time.perf_counter() - t0, mine + 1
+            drain(False)
+            while nxt in done:
+                yield done.pop(nxt)
+                nxt += 1
+        if mine:
+            _START_SECONDS[key] = spent / mine
+        while nxt < n:
+            if nxt not in done:
+                drain(True)
+                if nxt not in done and not running:
+                    raise RuntimeError(f"hinfstruct: start {nxt} was lost by its worker process")
+                continue
+            yield done.pop(nxt)
+            nxt += 1
     finally:
         _WORK = None
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+            p.join()
 
 
-#: What starting a pool of forked workers and collecting its results costs [s] (measured on the
-#: tuning problems, 2-core machine: 0.1-0.15 s); :func:`_run_starts` forks only where the
-#: parallel starts are expected to save more.
+#: What starting worker processes and collecting their results costs [s] (forking the tuning
+#: process: 12-18 ms here; set higher to allow for the imbalance of the last round):
+#: :func:`_run_starts` forks only where the parallel starts are expected to save more.
 FORK_COST_S = 0.15
+
+#: Seconds a start took, by problem size (closed-loop states, free parameters, plants), in the
+#: latest solve of that size in this process: the estimate by which :func:`_run_starts` decides
+#: on forking before its first start (it only schedules; results do not depend on it).
+_START_SECONDS: dict[tuple[int, int, int], float] = {}
 
 
 def resolve_jobs(jobs: int) -> int:
