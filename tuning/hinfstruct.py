@@ -717,9 +717,9 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
     return x, f, st, iters, msg
 
 
-#: Most SQP polishes of one start (:func:`_solve_one`), with a BFGS run between two: on the
-#: COMPleib problems a second round reaches the published optimum from starts where one polish
-#: stops short (HE1: 3 of 8 starts more at 0.15382).
+#: Most SQP polishes of one start (:func:`_solve_one`), with a BFGS run between two: where the
+#: first BFGS run was cut short by the hand-off tolerance, the next one goes on from the polished
+#: point (HE1, start 0 of 8: 0.154776 after the first run and its polish, 0.153821 after the second).
 POLISH_ROUNDS = 3
 
 #: Relative decrease over 8 iterations below which the first BFGS run hands over to the polish
