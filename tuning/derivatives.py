@@ -44,14 +44,10 @@ def sigma_max_grad(mats: list[np.ndarray], w: float) -> tuple[float, np.ndarray]
         s, u, v = _top_singular(D.astype(complex))
         GD = np.real(np.outer(np.conj(u), v))
         return s, _vec_abcd(np.zeros_like(A), np.zeros_like(B), np.zeros_like(C), GD)
-    M = -A.astype(complex)
-    M.flat[::n + 1] += 1j * w
-    # one LU factorization (LAPACK zgetrf) for both solves, M X = B and M^T b = C^T conj(u)
-    lu, piv, info = _zgetrf(M, overwrite_a=True)
-    if info != 0:
+    # one LU factorization for both solves, M X = B and M^T b = C^T conj(u)
+    lu, piv, X, T = _response_lu(A, B, C, D, w)
+    if lu is None:
         raise np.linalg.LinAlgError(f"j w I - A is singular at w = {w:g} rad/s (a pole on the axis)")
-    X, _ = _zgetrs(lu, piv, B.astype(complex))
-    T = C @ X + D
     s, u, v = _top_singular(T)
     GD = np.real(np.outer(np.conj(u), v))
     a = X @ v
@@ -69,16 +65,23 @@ def sigma_max_at(mats: list[np.ndarray], w: float) -> float:
     """``sigma_max(T(j w))`` alone (a lower bound of the norm; ``w = inf``: ``sigma_max(D)``;
     ``inf`` where ``j w`` is a pole)."""
     A, B, C, D = mats
-    n = A.shape[0]
     if not math.isfinite(w):
         return _top_singular(D.astype(complex))[0]
+    lu, _, _, T = _response_lu(A, B, C, D, w)
+    return math.inf if lu is None else _top_singular(T)[0]
+
+
+def _response_lu(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: float):
+    """``(lu, piv, X, T)`` at a finite ``w`` [rad/s]: the LU factors (LAPACK zgetrf) of
+    ``M = j w I - A``, ``X = M^-1 B`` and ``T = C X + D``; ``lu`` is ``None`` where ``M`` is singular."""
+    n = A.shape[0]
     M = -A.astype(complex)
     M.flat[::n + 1] += 1j * w
     lu, piv, info = _zgetrf(M, overwrite_a=True)
     if info != 0:
-        return math.inf
+        return None, None, None, None
     X, _ = _zgetrs(lu, piv, B.astype(complex))
-    return _top_singular(C @ X + D)[0]
+    return lu, piv, X, C @ X + D
 
 
 def _top_singular(T: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:

@@ -80,7 +80,7 @@ from ..errors import OptionError, UnstableError
 from ..progress import report
 from .derivatives import abscissa_grad, sigma_max_at, sigma_max_grad
 from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
-from .hinfnorm import norm_of
+from .hinfnorm import norm_of, spectral_abscissa
 from .polish import minimax_sqp
 from .transform import BoundedTransform
 
@@ -209,7 +209,6 @@ class _Objective:
         self.mu = 0.0
         self.phase = 1
         self.evals = 0
-        self.screened = 0
         self._peaks: list[float] | None = None  # per plant, the peak frequency of the latest exact evaluation
 
     def state(self, x: np.ndarray) -> dict[str, Any]:
@@ -218,7 +217,7 @@ class _Objective:
         res = self.prob.matrices(v)
         # eigenvalues only: the abscissa's gradient is needed in phase 1 and where the margin is
         # violated (:meth:`galpha`), the eigenvectors cost twice the eigenvalues
-        alphas = [float(np.max(np.linalg.eigvals(mats[0]).real)) for mats, _ in res]
+        alphas = [spectral_abscissa(mats[0]) for mats, _ in res]
         k = int(np.argmax(alphas))
         return {"v": v, "alpha": alphas[k], "alphas": alphas, "k_alpha": k, "res": res, "dv": dv}
 
@@ -251,7 +250,6 @@ class _Objective:
             for (mats, _), w in zip(st["res"], self._peaks):
                 lb = max(lb, sigma_max_at(mats, w))
                 if lb + pen > bound:
-                    self.screened += 1
                     return lb + pen, None, st
         gams, peaks = [], []
         for (mats, _), a in zip(st["res"], st["alphas"]):
@@ -392,9 +390,9 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         Relative decrease over 8 iterations below which a start stops.
     jobs : int, keyword-only
         Worker processes for the starts (``0``: one per CPU; forked, so only where the
-        platform forks).  The first start runs in this process, and the others are forked
-        only when its time says the parallel run saves more than a pool costs
-        (:data:`FORK_COST_S`).  The result does not depend on it.
+        platform forks).  This process works on the starts too, and it forks only where a
+        start is slow enough for the parallel run to save more than the fork costs
+        (:data:`FORK_COST_S`, :func:`_run_starts`).  The result does not depend on it.
     progress : callable, optional
         ``progress("hinfstruct start", k, starts)``: ``k = 0`` before the first start, then
         after every start (:mod:`mmtool.progress`).
@@ -480,8 +478,8 @@ _WORK: tuple | None = None
 
 
 def _start(k: int):
-    """One start in a worker process: ``_solve_one`` on start ``k`` of :data:`_WORK`, one BLAS thread
-    (as in the parent, :func:`hinfstruct`)."""
+    """``_solve_one`` on start ``k`` of :data:`_WORK` with one BLAS thread (as in :func:`hinfstruct`),
+    in whichever process of :func:`_run_starts` takes it."""
     from threadpoolctl import threadpool_limits
 
     prob, tr, xstarts, amax, max_iter, ftol = _WORK
