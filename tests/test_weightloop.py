@@ -38,6 +38,32 @@ def test_step_overshoot_of_a_second_order_system():
     assert step_overshoot(*_ss2(2 * math.pi * 8.0, 1.2)) == pytest.approx(0.0, abs=1e-9)
 
 
+def _every_point_max(t, lam, r, D):
+    return float(np.max(D + np.real(((np.exp(np.outer(t, lam)) - 1.0) / lam) @ r)))
+
+
+@pytest.mark.parametrize("stride", [2, 16, 64], ids=lambda s: f"stride{s}")
+def test_grid_max_of_a_modal_step_equals_the_every_point_maximum(stride):
+    """The coarse pass with its slope bound skips only points that cannot hold the maximum: the
+    result equals evaluating every point, also where the peak is a narrow ripple between two
+    coarse points (a fast, lightly damped mode on a slow step) and on a monotone step."""
+    from mmtool.tuning.analysis import _modal_grid_max
+
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 2.0 + 1e-4, 1e-4)
+    for _ in range(30):
+        lam = np.concatenate([-rng.uniform(0.5, 50.0, 3),
+                              (lambda p: np.array([p, np.conj(p)]))(complex(-rng.uniform(0.5, 30.0),
+                                                                            rng.uniform(50.0, 3000.0)))])
+        r = np.concatenate([rng.standard_normal(3) * lam[:3].real,
+                            (lambda c: np.array([c, np.conj(c)]))(complex(*rng.standard_normal(2)) * 50.0)])
+        got = _modal_grid_max(t, lam, r, 0.1, stride=stride)
+        assert got == _every_point_max(t, lam, r, 0.1)
+    lam = np.array([-3.0, -40.0])
+    r = np.array([3.0, 40.0]) * 0.5
+    assert _modal_grid_max(t, lam, r, 0.0, stride=stride) == _every_point_max(t, lam, r, 0.0)
+
+
 def test_analyse_rebuilds_the_norm_independently_and_names_the_binding_channel():
     ws = paper_weights(wco_F=2 * math.pi * 123.0)
     an = analyse(AX, "unified", UNIFIED, ws)

@@ -71,14 +71,47 @@ def step_overshoot(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *
     t = np.concatenate([t1, np.linspace(t1[-1], t_end, 20001)[1:]]) if t_end > t1[-1] else t1
     if np.linalg.cond(V) < 1e8:
         r = (C @ V).ravel() * np.linalg.solve(V, B).ravel()
-        ymax = -math.inf
-        for chunk in np.array_split(t, max(1, t.size // 8192)):
-            y = D + np.real(((np.exp(np.outer(chunk, lam)) - 1.0) / lam) @ r)
-            ymax = max(ymax, float(np.max(y)))
-        return ymax / yinf - 1.0
+        return _modal_grid_max(t, lam, r, D) / yinf - 1.0
     # fallback: exact ZOH propagation on the same piecewise-uniform grid
     y = step_response(A, B, C, np.array([[D]]), t)[:, 0]
     return max(float(np.max(y)), 0.0) / yinf - 1.0
+
+
+def _modal_grid_max(t: np.ndarray, lam: np.ndarray, r: np.ndarray, D: float, *, stride: int = 16) -> float:
+    """``max_k y(t_k)`` of ``y(t) = D + Re sum_i r_i (exp(lam_i t) - 1) / lam_i`` over the grid ``t``
+    [s] (increasing; every ``lam_i`` in the open left half-plane [1/s]), evaluated at every
+    ``stride``-th point and, between two of those, at all points only where the step could
+    exceed the largest value found.
+
+    The bound: ``|y'(t)| = |Re sum_i r_i exp(lam_i t)| <= M_a = sum_i |r_i| exp(Re(lam_i) t_a)``
+    for ``t >= t_a``, so on ``[t_a, t_b]`` (length ``h``) ``y <= (y(t_a) + y(t_b) + M_a h) / 2``.
+    An interval whose bound stays below the coarse maximum cannot hold the grid maximum; the
+    others are evaluated point by point, so the result is the maximum over the whole grid, as
+    if every point had been evaluated (about 1/10 of the exponentials on the lf recipe's loops).
+    """
+
+    def y(tt: np.ndarray) -> np.ndarray:
+        return D + np.real(((np.exp(np.outer(tt, lam)) - 1.0) / lam) @ r)
+
+    coarse = np.arange(0, t.size, stride)
+    if coarse[-1] != t.size - 1:
+        coarse = np.append(coarse, t.size - 1)
+    yc = y(t[coarse])
+    best = float(np.max(yc))
+    if coarse.size < 2:
+        return best
+    ta = t[coarse[:-1]]
+    slope = np.exp(np.outer(ta, lam.real)) @ np.abs(r)
+    bound = 0.5 * (yc[:-1] + yc[1:] + slope * (t[coarse[1:]] - ta))
+    # a margin for the rounding of y and of the bound: an interval at the level is evaluated
+    tol = 1e-12 * max(abs(best), float(np.max(np.abs(yc))), 1e-300)
+    open_ = np.flatnonzero(bound >= best - tol)
+    if open_.size:
+        inner = np.concatenate([np.arange(coarse[k] + 1, coarse[k + 1]) for k in open_])
+        if inner.size:
+            for chunk in np.array_split(inner, max(1, inner.size // 8192)):
+                best = max(best, float(np.max(y(t[chunk]))))
+    return best
 
 
 @dataclass(frozen=True)
