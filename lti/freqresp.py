@@ -223,7 +223,12 @@ class StateSpaceResponse:
             return np.zeros(G.shape[0])
         if p == 1 or m == 1:
             return np.sqrt(np.sum(np.abs(G.reshape(G.shape[0], -1)) ** 2, axis=1))
-        return np.linalg.svd(G, compute_uv=False)[:, 0]
+        # the largest eigenvalue of the smaller Gram matrix: its absolute error is eps ||G||^2,
+        # so sigma_max to round-off (the small singular values would lose accuracy, not the
+        # largest); half the time of the batched SVD on the 12 x 8 responses of COMPleib HE4
+        Gh = np.conj(np.swapaxes(G, 1, 2))
+        gram = Gh @ G if p >= m else G @ Gh
+        return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[:, -1], 0.0))
 
 
 def ss_freqresp(A: Any, B: Any, C: Any, D: Any, w: Any, *, method: str = "auto") -> np.ndarray:

@@ -91,11 +91,16 @@ def test_ill_conditioned_eigenvectors_fall_back_to_the_schur_form(delta):
 def test_sigma_max_is_the_largest_singular_value():
     rng = np.random.default_rng(5)
     A = rng.standard_normal((6, 6)) - 5 * np.eye(6)
-    for p, m in ((3, 2), (1, 4), (4, 1)):
+    for p, m in ((3, 2), (2, 3), (12, 8), (1, 4), (4, 1)):
         B, C, D = rng.standard_normal((6, m)), rng.standard_normal((p, 6)), rng.standard_normal((p, m))
         w = np.array([0.0, 1.0, 10.0])
         ref = [np.linalg.svd(G, compute_uv=False)[0] for G in _solve(A, B, C, D, w)]
         np.testing.assert_allclose(sigma_max(A, B, C, D, w), ref, rtol=1e-12)
+    # rank one plus 1e-9: the largest singular value from the Gram matrix stays exact
+    B, C = rng.standard_normal((6, 1)) @ np.ones((1, 3)), rng.standard_normal((4, 6))
+    D = 1e-9 * rng.standard_normal((4, 3))
+    ref = [np.linalg.svd(G, compute_uv=False)[0] for G in _solve(A, B, C, D, w)]
+    np.testing.assert_allclose(sigma_max(A, B, C, D, w), ref, rtol=1e-13)
     np.testing.assert_array_equal(sigma_max(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
                                             [[3.0, 4.0]], [0.0, 1.0]), [5.0, 5.0])
     assert sigma_max(A, np.zeros((6, 0)), np.zeros((2, 6)), np.zeros((2, 0)), [1.0]).tolist() == [0.0]
