@@ -29,6 +29,30 @@ def _df2t(b, a, x, z, y):
     a0 = a[0]
     bn = b / a0  # the quotients once, not per sample: the same values, so the same bits
     an = a / a0
+    # orders 1 and 2 (every section of a modal bank, mmtool.sysid.simulate): the same operations
+    # with the state in local variables (registers) instead of the array, about 1.6x faster
+    if n == 2:
+        z0, z1 = z[0], z[1]
+        b0, b1, b2, a1, a2 = bn[0], bn[1], bn[2], an[1], an[2]
+        for k in range(x.shape[0]):
+            xk = x[k]
+            yk = z0 + b0 * xk
+            z0 = z1 + xk * b1 - yk * a1
+            z1 = xk * b2 - yk * a2
+            y[k] = yk
+        z[0] = z0
+        z[1] = z1
+        return
+    if n == 1:
+        z0 = z[0]
+        b0, b1, a1 = bn[0], bn[1], an[1]
+        for k in range(x.shape[0]):
+            xk = x[k]
+            yk = z0 + b0 * xk
+            z0 = xk * b1 - yk * a1
+            y[k] = yk
+        z[0] = z0
+        return
     for k in range(x.shape[0]):
         xk = x[k]
         if n > 0:

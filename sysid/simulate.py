@@ -114,26 +114,77 @@ def apply_bank(filters, u: np.ndarray, which=None) -> list[np.ndarray]:
                                               zip(f.modal[1], ref)) for f in sel):
         return [f.apply(u) for f in sel]
     N = u.shape[0]
-    outs = [f.modal[0] * u for f in sel]
     need_free = u[0] != 0 and any(sec[2] is not None for f in sel for sec in f.modal[1])
     delta = None
     if need_free:
         delta = np.zeros(N)
         delta[0] = 1.0
+    S = len(ref)
+    W = np.empty((S, N))        # each section's all-pole part 1/a_s applied to u, once
+    H = np.empty((S if need_free else 0, N))  # and to the unit impulse (free response, foh)
+    # per output its terms (row of W or H, lag, coefficient) in the order they are added
+    rows, lags, coefs, starts = [], [], [], [0]
     for s, (_, a, _) in enumerate(ref):
-        w = lfilter([1.0], a, u)
-        h = lfilter([1.0], a, delta) if need_free else None
-        for j, f in enumerate(sel):
-            b, _, zi = f.modal[1][s]
-            y = outs[j]
+        W[s] = lfilter([1.0], a, u)
+        if need_free:
+            H[s] = lfilter([1.0], a, delta)
+    for f in sel:
+        for s, (b, _, zi) in enumerate(f.modal[1]):
             for lag in range(1, b.size):  # b[0] == 0 for every section
                 if b[lag] != 0.0:
-                    y[lag:] += b[lag] * w[:N - lag]
+                    rows.append(s)
+                    lags.append(lag)
+                    coefs.append(b[lag])
             if zi is not None and need_free:
                 for lag in range(zi.size):
                     if zi[lag] != 0.0:
-                        y[lag:] += (zi[lag] * u[0]) * h[:N - lag]
-    return outs
+                        rows.append(S + s)
+                        lags.append(lag)
+                        coefs.append(zi[lag] * u[0])
+        starts.append(len(rows))
+    d = np.array([f.modal[0] for f in sel], dtype=float)
+    Y = np.empty((len(sel), N))
+    _fir_kernel()(np.ascontiguousarray(u, dtype=float), d, np.concatenate([W, H]) if need_free else W,
+                  np.array(rows, dtype=np.int64), np.array(lags, dtype=np.int64), np.array(coefs, dtype=float),
+                  np.array(starts, dtype=np.int64), Y)
+    return list(Y)
+
+
+_FIR = None
+
+
+def _fir_sum(u, d, X, rows, lags, coefs, starts, Y):
+    """``Y[j, k] = d[j] u[k] + sum_t coefs[t] X[rows[t], k - lags[t]]`` over output ``j``'s terms
+    ``t = starts[j] .. starts[j + 1] - 1`` (terms with ``k < lags[t]`` are absent), added one by
+    one in that order: the operations of one ``y[lag:] += c * x[:N - lag]`` per term, fused
+    over blocks of samples that stay in the cache (the same bits)."""
+    N = u.shape[0]
+    for j in range(Y.shape[0]):
+        y = Y[j]
+        dj = d[j]
+        for k in range(N):
+            y[k] = dj * u[k]
+        for k0 in range(0, N, 4096):
+            k1 = min(k0 + 4096, N)
+            for t in range(starts[j], starts[j + 1]):
+                c, lag = coefs[t], lags[t]
+                lo = max(k0, lag)
+                if lo >= k1:
+                    continue
+                ys = y[lo:k1]
+                xs = X[rows[t], lo - lag:k1 - lag]
+                for i in range(ys.shape[0]):
+                    ys[i] = ys[i] + c * xs[i]
+
+
+def _fir_kernel():
+    """:func:`_fir_sum` compiled (numba, cached on disk; no fast-math, so no fused multiply-add)."""
+    global _FIR
+    if _FIR is None:
+        import numba
+
+        _FIR = numba.njit(cache=True, nogil=True)(_fir_sum)
+    return _FIR
 
 
 def _apply_modal(modal: tuple, u: np.ndarray) -> np.ndarray:
