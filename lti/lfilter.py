@@ -19,9 +19,10 @@ import numpy as np
 
 from ..errors import OptionError
 
-__all__ = ["lfilter"]
+__all__ = ["lfilter", "lfilter_sections"]
 
 _KERNEL = None
+_SECTIONS = None
 
 
 def _df2t(b, a, x, z, y):
@@ -110,3 +111,74 @@ def lfilter(b, a, x, zi=None):
     y = np.empty_like(x)
     _kernel()(b, a, x, z, y)
     return y if zi is None else (y, z)
+
+
+def _df2t_sections(bn, an, order, x, y):
+    """:func:`_df2t` of several filters of order <= 2 on the same input, interleaved sample by
+    sample (independent recursions: their latencies overlap); ``bn``, ``an`` (S, 3) already
+    divided by ``a[0]``, ``order`` (S,) each filter's order.  Per filter the operations of
+    :func:`_df2t` in its order, so the same bits."""
+    S = bn.shape[0]
+    z0 = np.zeros(S)
+    z1 = np.zeros(S)
+    for k in range(x.shape[0]):
+        xk = x[k]
+        for s in range(S):
+            if order[s] == 2:
+                yk = z0[s] + bn[s, 0] * xk
+                z0[s] = z1[s] + xk * bn[s, 1] - yk * an[s, 1]
+                z1[s] = xk * bn[s, 2] - yk * an[s, 2]
+            elif order[s] == 1:
+                yk = z0[s] + bn[s, 0] * xk
+                z0[s] = xk * bn[s, 1] - yk * an[s, 1]
+            else:
+                yk = xk * bn[s, 0]
+            y[s, k] = yk
+
+
+def lfilter_sections(bs, as_, x) -> np.ndarray:
+    """Several filters of order <= 2 (e.g. the sections of a parallel form) on one input:
+    row ``s`` is ``lfilter(bs[s], as_[s], x)`` to the bit, computed in one compiled pass.
+
+    Parameters
+    ----------
+    bs, as_ : sequence of array_like
+        Numerator and denominator of each filter (``as_[s][0] != 0``, at most 3 coefficients).
+    x : array_like, shape (N,)
+        Input samples.
+
+    Returns
+    -------
+    ndarray, shape (S, N)
+    """
+    if len(bs) != len(as_):
+        raise OptionError(f"lfilter_sections: {len(bs)} numerators for {len(as_)} denominators")
+    S = len(bs)
+    bn, an = np.zeros((S, 3)), np.zeros((S, 3))
+    order = np.zeros(S, dtype=np.int64)
+    for i, (b, a) in enumerate(zip(bs, as_)):
+        b = np.atleast_1d(np.asarray(b, dtype=float))
+        a = np.atleast_1d(np.asarray(a, dtype=float))
+        m = max(a.size, b.size)
+        if b.ndim != 1 or a.ndim != 1 or b.size == 0 or a.size == 0 or m > 3:
+            raise OptionError("lfilter_sections: each b and a must be a non-empty 1-D sequence of at most "
+                              "3 coefficients (order <= 2)")
+        if a[0] == 0.0:
+            raise OptionError("lfilter_sections: a[0] must be non-zero (it normalizes the difference equation)")
+        bp, ap = np.zeros(m), np.zeros(m)  # padded, then divided (as lfilter: 0 / a0 keeps its sign)
+        bp[:b.size] = b
+        ap[:a.size] = a
+        bn[i, :m] = bp / a[0]
+        an[i, :m] = ap / a[0]
+        order[i] = m - 1
+    x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != 1:
+        raise OptionError(f"lfilter_sections: x must be 1-D, got shape {x.shape}")
+    y = np.empty((S, x.size))
+    global _SECTIONS
+    if _SECTIONS is None:
+        import numba
+
+        _SECTIONS = numba.njit(cache=True, nogil=True)(_df2t_sections)
+    _SECTIONS(bn, an, order, x, y)
+    return y

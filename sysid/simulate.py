@@ -38,7 +38,7 @@ import scipy.linalg
 
 from ..errors import DataError, OptionError
 from ..lti.hold import zoh
-from ..lti.lfilter import lfilter
+from ..lti.lfilter import lfilter, lfilter_sections
 from .blas import one_blas_thread
 
 __all__ = ["INTERSAMPLE", "DiscreteFilter", "apply_bank", "check_intersample", "discretize_ss",
@@ -120,14 +120,11 @@ def apply_bank(filters, u: np.ndarray, which=None) -> list[np.ndarray]:
         delta = np.zeros(N)
         delta[0] = 1.0
     S = len(ref)
-    W = np.empty((S, N))        # each section's all-pole part 1/a_s applied to u, once
-    H = np.empty((S if need_free else 0, N))  # and to the unit impulse (free response, foh)
+    W = lfilter_sections([[1.0]] * S, [a for _, a, _ in ref], u)  # each section's 1/a_s on u, once
+    if need_free:  # and on the unit impulse (the free response, foh)
+        H = lfilter_sections([[1.0]] * S, [a for _, a, _ in ref], delta)
     # per output its terms (row of W or H, lag, coefficient) in the order they are added
     rows, lags, coefs, starts = [], [], [], [0]
-    for s, (_, a, _) in enumerate(ref):
-        W[s] = lfilter([1.0], a, u)
-        if need_free:
-            H[s] = lfilter([1.0], a, delta)
     for f in sel:
         for s, (b, _, zi) in enumerate(f.modal[1]):
             for lag in range(1, b.size):  # b[0] == 0 for every section

@@ -177,13 +177,14 @@ def _ls_svf_core(prep: _Prepared, n: int, m: int, lam: float, intersample: str, 
         ybank = bank if intersample == "foh" else _filter_bank(Lden, exp.dt, "foh")
         yf = apply_bank(ybank, prep.y[e])
         uf = apply_bank(_input_bank(bank, Lden, exp.dt, intersample, delay), prep.u[e], range(m + 1))
-        cols = [-yf[k] for k in range(n - 1, -1, -1)] + [uf[k] for k in range(m, -1, -1)]
+        cols = [yf[k] for k in range(n - 1, -1, -1)] + [uf[k] for k in range(m, -1, -1)]
         if k_start:
             one = np.ones(exp.n_samples)
             cols += apply_bank(bank, one)
             if k_start == n + 2:
                 cols.append(bank[0].apply(prep.t[e]))
-        blocks.append(_blocks(cols, cols, yf[n], exp.n_samples))
+        sign = [-1.0] * n + [1.0] * (len(cols) - n)  # the regressors -y_f^(k), without negated copies
+        blocks.append(_blocks(cols, cols, yf[n], exp.n_samples, sign, sign))
     R, r, Pm, sq = _accumulate(blocks, p, k_start, len(prep.exps))
     cons = None
     if cons_theta is not None:
@@ -236,11 +237,14 @@ def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample:
             extra.append(None)  # the constant 1
         if prep.k_off == 2:
             extra.append(prep.t[e])
-        pcols = [-yf[k] for k in range(n - 1, -1, -1)] + ucols + extra
-        zcols = [-xf[k] for k in range(n - 1, -1, -1)] + ucols + extra
-        blocks.append(_blocks(zcols, pcols, yf[n], exp.n_samples))
+        # phi = [-y_f^(n-1) .. -y_f, u_f.., 1, (t)], zeta the same with x_f: the signs are
+        # applied to the inner products (exact), not to copies of the columns
+        pcols = [yf[k] for k in range(n - 1, -1, -1)] + ucols + extra
+        zcols = [xf[k] for k in range(n - 1, -1, -1)] + ucols + extra
+        sign = [-1.0] * n + [1.0] * (len(zcols) - n)
+        blocks.append(_blocks(zcols, pcols, yf[n], exp.n_samples, sign, sign))
         if instruments is not None:
-            instruments.append(zcols)
+            instruments.append([-c for c in zcols[:n]] + zcols[n:])
     return blocks, xhat_all, not np.array_equal(fden, den)
 
 

@@ -438,3 +438,20 @@ def test_integrating_system(offset):
             assert "on the imaginary axis within round-off" in r.message
         else:
             assert "denominator is unstable" not in r.message
+
+
+def test_normal_equation_signs_equal_negated_columns_to_the_bit():
+    """`_blocks` with column signs gives exactly the blocks of the negated copies it avoids."""
+    from mmtool.sysid.normal_equations import _blocks
+
+    rng = np.random.default_rng(3)
+    N = 3001
+    y = [rng.standard_normal(N) for _ in range(3)]
+    x = [rng.standard_normal(N) for _ in range(3)]
+    u = [rng.standard_normal(N) for _ in range(2)]
+    target = rng.standard_normal(N)
+    sign = [-1.0] * 3 + [1.0] * 3
+    ref = _blocks([-c for c in x] + u + [None], [-c for c in y] + u + [None], target, N)
+    new = _blocks(x + u + [None], y + u + [None], target, N, sign, sign)
+    for r, n in zip(ref, new):
+        assert np.array_equal(r, n)
