@@ -130,6 +130,14 @@ def _merge_pieces(parts: list[dict[str, dict[str, Any]]], pieces) -> dict[str, d
     return out
 
 
+def _wait(future, ahead):
+    """``future.result()``; until it is done, this process builds report pages ``ahead`` (one at a
+    time, so a finished worker waits for at most one page before its next task is submitted)."""
+    while ahead is not None and not future.done() and ahead.build_one():
+        pass
+    return future.result()
+
+
 def _experiments_task(plants, arch: str, gains: dict[str, Any], kinds, axis: str, runs: int | None, seed: int,
                       quick: bool) -> dict[str, dict[str, Any]]:
     """Experiments of one architecture (one piece of :func:`_experiment_pieces`) in a worker
@@ -164,7 +172,9 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         as soon as its tunes are done, while the others are still tuned (results identical to
         ``jobs = 1``; ``seconds["experiments"]`` is then the time after the last tune).  The
         report is written by this process (``build_report(jobs=...)`` pays only with a core to
-        spare: docs/contract.md, ``mmtool report``).
+        spare: docs/contract.md, ``mmtool report``); with ``jobs > 1`` it builds the
+        identification and tuning pages while it waits for the workers
+        (:class:`~mmtool.reports.pdf.PagesAhead`; the same PDF bytes).
     axis : str
         Axis of the tuning and of the bandwidth, collision and trajectory experiments.
     seed : int
@@ -198,7 +208,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     from .emulator.experiments.comparison import comparison_table
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
     from .io import atomic_write_text
-    from .reports.pdf import build_report
+    from .reports.pdf import PagesAhead, build_report
     from .sysid.manifest import identify_manifest
     from .tuning.tune import tune
 
@@ -277,12 +287,15 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     n_runs = runs if runs is not None else (1 if quick else None)
     workers = (os.cpu_count() or 1) if jobs == 0 else jobs
     pool = None
+    ahead = None  # jobs > 1: report pages built here while this process waits for the workers
     if workers > 1:  # tunes, then each architecture's experiments as soon as its tunes are done
         from concurrent.futures import ProcessPoolExecutor
 
         pool = ProcessPoolExecutor(max_workers=workers)
         tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf", opts)
                      for arch in PAPER_NAMES for a in tune_axes}
+        ahead = PagesAhead()
+        ahead.add_identification(ident_d)
     exp_jobs: dict[str, Any] = {}
     pieces = _experiment_pieces(kinds, n_runs)
     try:
@@ -292,7 +305,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
             for a in tune_axes:
                 report(progress, f"tune {arch} axis {a}", 0, None)
                 if pool is not None:
-                    per[a] = tune_jobs[(arch, a)].result()
+                    per[a] = _wait(tune_jobs[(arch, a)], ahead)
                 else:
                     r = tune(plant, arch=arch, axis=a, method=method, progress=progress,
                              **({} if method == "manual" else opts))
@@ -306,6 +319,8 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                 exp_jobs[arch] = [pool.submit(_experiments_task, plants, arch, g, k, axis, r, seed + off, quick)
                                   for k, r, off in pieces]
         seconds["tune"] = time.perf_counter() - t0
+        if ahead is not None:
+            ahead.add_tuning(tune_docs)
 
         # ---- experiments (jobs > 1: started above, each as soon as its architecture is tuned)
         if kinds:
@@ -314,7 +329,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                 merged: dict[str, dict[str, Any]] = {}
                 for arch in PAPER_NAMES:
                     report(progress, f"experiments {arch}", 0, 1)
-                    parts = _merge_pieces([f.result() for f in exp_jobs[arch]], pieces)
+                    parts = _merge_pieces([_wait(f, ahead) for f in exp_jobs[arch]], pieces)
                     for key, per_arch in parts.items():
                         merged.setdefault(key, {}).update(per_arch)
                     report(progress, f"experiments {arch}", 1, 1)
@@ -358,7 +373,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     setup = ident.manifest.setup.get("name") or Path(manifest).parent.name
     rep = build_report(wrote("report.pdf"), plant=plant, identify=ident_d, tunes=tune_docs, experiments=exp_doc,
                        sources=sources, title=f"mmtool report: {setup}" + (" (quick)" if quick else ""),
-                       progress=progress)  # one process: the page workers pay only with a free core
+                       progress=progress, ahead=ahead)  # one process: page workers would pay only with a free core
     seconds["report"] = time.perf_counter() - t0
     return RunResult(out_dir=str(out), files=files, seconds=seconds,
                      bandwidth_hz={a: float(tunes[a][axis]["bandwidth_hz"] or float("nan")) for a in PAPER_NAMES},

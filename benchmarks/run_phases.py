@@ -95,7 +95,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--report-jobs", type=int, default=1, help="mmtool report --jobs of this tree")
     ap.add_argument("--baseline-rev", default="main")
-    ap.add_argument("--phases", nargs="+", default=["identify", "bandwidth", "report"],
+    ap.add_argument("--phases", nargs="*", default=["identify", "bandwidth", "report"],
                     choices=["identify", "bandwidth", "report"])
     ap.add_argument("--run", action="store_true", help="also time the whole mmtool run of both trees")
     ap.add_argument("--repeat", type=int, default=1)
@@ -121,11 +121,13 @@ def main() -> None:
             n, b = got["new"], got["baseline"]
             print(f"{name:10} {'change':8} {'':>5} {b[0] / n[0]:7.1f}x  outputs "
                   f"{'identical' if n[1] == b[1] else 'DIFFERENT'}", flush=True)
-    if a.run:
-        for tree, path in (("new", None), ("baseline", base)):
-            ld = load()
-            sec, ph = _run_seconds(path, tmp / f"run-{tree}", a.jobs)
-            print(f"mmtool run ({tree}, --jobs {a.jobs}, load {ld}): {sec:.1f} s wall; phases {ph}", flush=True)
+    if a.run:  # --repeat pairs, alternating: the first run of a fresh checkout compiles its numba caches
+        for rep in range(a.repeat):
+            for tree, path in (("new", None), ("baseline", base)):
+                ld = load()
+                sec, ph = _run_seconds(path, tmp / f"run-{tree}-{rep}", a.jobs)
+                print(f"mmtool run ({tree}, --jobs {a.jobs}, load {ld}, run {rep + 1}): {sec:.1f} s wall; "
+                      f"phases {ph}", flush=True)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,9 @@ while this process writes the pages, in order, into the one PDF: the pages arriv
 with their positions fixed, and the bytes are the same as with ``jobs = 1``
 (``tests/test_report.py``, ``benchmarks/run_phases.py``).  Pickling the pages costs about a
 third more CPU, so this pays only with a core to spare (docs/contract.md, ``mmtool report``).
+:class:`PagesAhead` builds and lays out the identification and tuning pages earlier, in this
+process, while it would otherwise wait (``mmtool run`` with ``--jobs`` > 1 does so while its
+workers tune and run the experiments); :func:`render_report` then only writes them.
 
 The report draws what it is given and simulates nothing: the identification pages show the
 time series, FRF and models the identification stored (``report_traces``; a results file
@@ -70,7 +73,7 @@ from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment
                       required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
                       tuning_weights)
 
-__all__ = ["ReportResult", "build_report", "render_report", "identification_traces", "experiment_traces",
+__all__ = ["ReportResult", "PagesAhead", "build_report", "render_report", "identification_traces", "experiment_traces",
            "load_report_inputs", "SECTIONS", "NO_TRACES"]
 
 SECTIONS = ("identification", "tuning", "experiments", "comparison table")
@@ -294,24 +297,28 @@ def _forked_page(i: int):
 
 class _pages:
     """Context manager: an iterator over the laid-out figures of ``figures`` (``(name, (fn,
-    args, kwargs))``), in order; with ``jobs > 1`` and ``fork`` available they are built in
-    ``jobs`` worker processes, otherwise here, one at a time."""
+    args, kwargs))``), in order; ``ready`` maps an index to a figure already built and laid
+    out (:class:`PagesAhead`).  The others: with ``jobs > 1`` and ``fork`` available they are
+    built in ``jobs`` worker processes, otherwise here, one at a time."""
 
-    def __init__(self, figures, jobs: int):
-        self.figures, self.jobs, self.pool = figures, jobs, None
+    def __init__(self, figures, jobs: int, ready: Mapping[int, Any] | None = None):
+        self.figures, self.jobs, self.pool, self.ready = figures, jobs, None, dict(ready or {})
 
     def __enter__(self):
         import multiprocessing
 
         global _FORKED_FIGURES
-        if self.jobs > 1 and len(self.figures) > 1 and "fork" in multiprocessing.get_all_start_methods():
+        todo = [i for i in range(len(self.figures)) if i not in self.ready]
+        if self.jobs > 1 and len(todo) > 1 and "fork" in multiprocessing.get_all_start_methods():
             from concurrent.futures import ProcessPoolExecutor
 
             _FORKED_FIGURES = self.figures
-            self.pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(self.figures)),
+            self.pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(todo)),
                                             mp_context=multiprocessing.get_context("fork"))
-            return self.pool.map(_forked_page, range(len(self.figures)))
-        return (_laid_out(fn(*a, **kw)) for _, (fn, a, kw) in self.figures)
+            built = self.pool.map(_forked_page, todo)  # in the order of todo: the pages' order
+            return (self.ready.pop(i) if i in self.ready else next(built) for i in range(len(self.figures)))
+        return (self.ready.pop(i) if i in self.ready else _laid_out(fn(*a, **kw))
+                for i, (_, (fn, a, kw)) in enumerate(self.figures))
 
     def __exit__(self, *exc):
         global _FORKED_FIGURES
@@ -321,17 +328,115 @@ class _pages:
         return False
 
 
+def _identification_figures(identify: Any) -> tuple[list, list[str]]:
+    """The identification section's pages ``(name, (fn, args, kwargs))`` and its notes."""
+    figures: list[tuple[str, Any]] = []
+
+    def add(name, fn, *a, **kw):
+        figures.append((name, (fn, a, kw)))
+
+    traces, tnotes = identification_traces(identify)
+    for axis, trs in traces.items():
+        add(f"identification {axis}: time series", identification_time_series, trs,
+            title=f"Identification, axis {axis}: measured vs simulated output (simulation, zero initial state)")
+        add(f"identification {axis}: Bode", identification_bode, trs,
+            title=f"Identification, axis {axis}: identified models, H1 FRF and coherence")
+        add(f"identification {axis}: residuals", identification_residuals, trs, identify,
+            title=f"Identification, axis {axis}: residual autocorrelation and input cross-correlation")
+    add("identification: cut-off boxplots", cutoff_boxplots, identify)
+    add("identification: stiffness map", stiffness_map, identify)
+    add("identification: parameter table", parameter_table, identify)
+    return figures, tnotes
+
+
+def _tuning_figures(tunes: list[dict]) -> list:
+    """The tuning section's pages ``(name, (fn, args, kwargs))`` (``tunes``: tune JSON dicts)."""
+    figures: list[tuple[str, Any]] = []
+
+    def add(name, fn, *a, **kw):
+        figures.append((name, (fn, a, kw)))
+
+    by_axis: dict[str, list[dict]] = {}
+    for t in tunes:
+        by_axis.setdefault(str(t.get("axis", "x")), []).append(t)
+    for axis, ts in by_axis.items():
+        sfx = f", axis {axis}"
+        add(f"tuning {axis}: weights", tuning_weights, ts,
+            title=f"Tuning{sfx}: achieved closed-loop responses (solid) against the weights' bounds 1/|W| (dashed)")
+        add(f"tuning {axis}: force Bode", force_bode, ts, title=f"Tuning{sfx}: force closed loop F_des → F")
+        add(f"tuning {axis}: step responses", step_responses, ts,
+            title=f"Tuning{sfx}: response to a 20 N step of F_des (linear model, in contact)")
+        order = {a: i for i, a in enumerate(arch_names())}
+        for t in sorted(ts, key=lambda t: (order.get(t.get("arch"), len(order)), t.get("method", ""))):
+            add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) margins", margins_nyquist, t)
+    add("tuning: results and gains table", tuning_table, tunes)
+    add("tuning: robot interface and margins table", interface_table, tunes)
+    return figures
+
+
+class PagesAhead:
+    """Report pages built and laid out ahead of :func:`build_report`, while this process would
+    otherwise wait (``mmtool run``: the identification pages while the tunes run, the tuning
+    pages while the experiments run).
+
+    :meth:`add_identification` and :meth:`add_tuning` register a section's inputs;
+    :meth:`build_one` builds and lays out its next page.  :func:`render_report` (``ahead=``)
+    takes every section whose inputs are the very objects it is given (``is``, element by
+    element for the tunes), with the pages built so far, and builds the rest itself.  The pages
+    are the figures it would build from those inputs, so the PDF's bytes do not change
+    (``tests/test_report.py``).  Used once: :func:`render_report` takes the pages out.
+    """
+
+    def __init__(self) -> None:
+        self._sections: dict[str, tuple[tuple, list, list[str], dict[int, Any]]] = {}
+
+    def add_identification(self, identify: Any) -> None:
+        """The identification section of ``identify`` (a ManifestResult or its JSON)."""
+        figs, notes = _identification_figures(identify)
+        self._sections["identification"] = ((identify,), figs, notes, {})
+
+    def add_tuning(self, tunes: Sequence[Any]) -> None:
+        """The tuning section of ``tunes`` (TuneResult or tune JSON, the ones given to the report)."""
+        tunes = list(tunes)
+        self._sections["tuning"] = (tuple(tunes), _tuning_figures([as_dict(t) for t in tunes]), [], {})
+
+    @property
+    def pending(self) -> int:
+        """Pages registered and not built yet."""
+        return sum(len(figs) - len(built) for _, figs, _, built in self._sections.values())
+
+    def build_one(self) -> bool:
+        """Build and lay out the next page; ``False`` when every registered page is built."""
+        for _, figs, _, built in self._sections.values():
+            if len(built) < len(figs):
+                j = len(built)
+                fn, a, kw = figs[j][1]
+                built[j] = _laid_out(fn(*a, **kw))
+                return True
+        return False
+
+    def _take(self, name: str, key: tuple):
+        """``(figures, notes, built)`` of section ``name`` if built from ``key``; removed from here."""
+        sec = self._sections.get(name)
+        if sec is None or len(sec[0]) != len(key) or any(a is not b for a, b in zip(sec[0], key)):
+            return None
+        del self._sections[name]
+        return sec[1], sec[2], sec[3]
+
+
 def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[Any] = (),
                   experiments: Any = None, sources: Mapping[str, Any] | None = None,
                   title: str = "mmtool report", progress: Progress | None = None,
-                  jobs: int = 1) -> tuple[bytes, ReportResult]:
+                  jobs: int = 1, ahead: PagesAhead | None = None) -> tuple[bytes, ReportResult]:
     """Build the PDF in memory; returns ``(bytes, ReportResult)`` (``path`` empty).
 
     ``jobs``: processes that build and lay out the pages (1: this one; the bytes do not depend
-    on it; see the module docstring)."""
+    on it; see the module docstring).  ``ahead``: pages built earlier from the same inputs
+    (:class:`PagesAhead`), used instead of building them again (the bytes do not change)."""
     from matplotlib.backends.backend_pdf import PdfPages
 
-    tunes = [as_dict(t) for t in tunes]
+    tunes_in = list(tunes)
+    tunes = [as_dict(t) for t in tunes_in]
     sources = dict(sources or {})
     missing: list[str] = []
     if identify is None:
@@ -365,40 +470,22 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         missing.append("experiment results (mmtool experiment all ... --json): no experiments section, "
                        "no comparison table")
     figures: list[tuple[str, Any]] = []
+    ready: dict[int, Any] = {}  # index in figures -> a page PagesAhead built
+
+    def section(name, key, make):
+        got = ahead._take(name, key) if ahead is not None else None
+        figs, notes, built = got if got is not None else (*make(), {})
+        ready.update({len(figures) + j: f for j, f in built.items()})
+        figures.extend(figs)
+        missing.extend(notes)
 
     def add(name, fn, *a, **kw):
         figures.append((name, (fn, a, kw)))
 
-    traces, tnotes = ({}, [])
     if identify is not None:
-        traces, tnotes = identification_traces(identify)
-        missing.extend(tnotes)
-        for axis, trs in traces.items():
-            add(f"identification {axis}: time series", identification_time_series, trs,
-                title=f"Identification, axis {axis}: measured vs simulated output (simulation, zero initial state)")
-            add(f"identification {axis}: Bode", identification_bode, trs,
-                title=f"Identification, axis {axis}: identified models, H1 FRF and coherence")
-            add(f"identification {axis}: residuals", identification_residuals, trs, identify,
-                title=f"Identification, axis {axis}: residual autocorrelation and input cross-correlation")
-        add("identification: cut-off boxplots", cutoff_boxplots, identify)
-        add("identification: stiffness map", stiffness_map, identify)
-        add("identification: parameter table", parameter_table, identify)
+        section("identification", (identify,), lambda: _identification_figures(identify))
     if tunes:
-        by_axis: dict[str, list[dict]] = {}
-        for t in tunes:
-            by_axis.setdefault(str(t.get("axis", "x")), []).append(t)
-        for axis, ts in by_axis.items():
-            sfx = f", axis {axis}"
-            add(f"tuning {axis}: weights", tuning_weights, ts,
-                title=f"Tuning{sfx}: achieved closed-loop responses (solid) against the weights' bounds 1/|W| (dashed)")
-            add(f"tuning {axis}: force Bode", force_bode, ts, title=f"Tuning{sfx}: force closed loop F_des → F")
-            add(f"tuning {axis}: step responses", step_responses, ts,
-                title=f"Tuning{sfx}: response to a 20 N step of F_des (linear model, in contact)")
-            order = {a: i for i, a in enumerate(arch_names())}
-            for t in sorted(ts, key=lambda t: (order.get(t.get("arch"), len(order)), t.get("method", ""))):
-                add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) margins", margins_nyquist, t)
-        add("tuning: results and gains table", tuning_table, tunes)
-        add("tuning: robot interface and margins table", interface_table, tunes)
+        section("tuning", tuple(tunes_in), lambda: (_tuning_figures(tunes), []))
     if experiments is not None:
         exd = as_dict(experiments)
         res = exd.get("results", {})
@@ -427,7 +514,7 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
     # deterministic output: no creation date, fixed producer
     meta = {"Title": title, "Author": "mmtool", "Creator": "mmtool report", "Producer": "mmtool (matplotlib)",
             "CreationDate": None}
-    with PdfPages(buf, metadata=meta) as pdf, _pages(figures, jobs) as pages:
+    with PdfPages(buf, metadata=meta) as pdf, _pages(figures, jobs, ready) as pages:
         pdf.savefig(_laid_out(title_fig))
         report(progress, "report pages", 1, total)
         for i, ((name, _), fig) in enumerate(zip(figures, pages)):
@@ -443,7 +530,8 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
 def build_report(path: str | os.PathLike, *, plant: Any = None, identify: Any = None,
                  tunes: Sequence[Any] = (), experiments: Any = None,
                  sources: Mapping[str, Any] | None = None, title: str = "mmtool report",
-                 progress: Progress | None = None, jobs: int = 1) -> ReportResult:
+                 progress: Progress | None = None, jobs: int = 1,
+                 ahead: PagesAhead | None = None) -> ReportResult:
     """Write the report PDF to ``path`` atomically.
 
     Parameters
@@ -467,6 +555,9 @@ def build_report(path: str | os.PathLike, *, plant: Any = None, identify: Any = 
     jobs : int
         Processes that build and lay out the pages (1: this one, 0: one per CPU; the PDF's bytes
         do not depend on it).
+    ahead : PagesAhead, optional
+        Pages already built from these inputs (the same objects), used as they are (the PDF's
+        bytes do not depend on it).
 
     Returns
     -------
@@ -477,7 +568,7 @@ def build_report(path: str | os.PathLike, *, plant: Any = None, identify: Any = 
     if jobs == 0:
         jobs = os.cpu_count() or 1
     data, res = render_report(plant=plant, identify=identify, tunes=tunes, experiments=experiments,
-                              sources=sources, title=title, progress=progress, jobs=jobs)
+                              sources=sources, title=title, progress=progress, jobs=jobs, ahead=ahead)
     atomic_write_bytes(path, data)
     return ReportResult(path=str(path), pages=res.pages, titles=res.titles, missing=res.missing,
                         n_bytes=res.n_bytes)

@@ -121,9 +121,26 @@ def test_run_errors(tmp_path, args, code, message):
 
 
 @pytest.mark.slow
-def test_parallel_jobs_give_the_results_of_one_job(tmp_path):
+def test_parallel_jobs_give_the_results_of_one_job(tmp_path, monkeypatch):
     # jobs > 1: tunes in worker processes, each architecture's experiments as soon as it is tuned,
     # its chirp runs one task each (merged by merge_bandwidth_results), the rest in one task
+    # and the report pages built while waiting for the workers (PagesAhead) give the bytes of a
+    # report built from scratch from the same inputs
+    import mmtool.reports.pdf as pdf
+
+    real, seen = pdf.render_report, []
+
+    def render_twice(**kw):
+        ahead = kw.pop("ahead")
+        if ahead is not None:
+            built = sum(len(sec[3]) for sec in ahead._sections.values())
+            seen.append((built, real(**kw)[0]))
+        data, res = real(**kw, ahead=ahead)
+        if ahead is not None:
+            assert data == seen[-1][1] and not ahead._sections
+        return data, res
+
+    monkeypatch.setattr(pdf, "render_report", render_twice)
     docs = {}
     for jobs in (1, 2):
         out = tmp_path / f"j{jobs}"
@@ -134,6 +151,7 @@ def test_parallel_jobs_give_the_results_of_one_job(tmp_path):
         docs[jobs]["comparison.csv"] = (out / "comparison.csv").read_text()
     for name in docs[1]:
         assert docs[1][name] == docs[2][name], name
+    assert len(seen) == 1 and seen[0][0] > 0  # jobs 2 only, and it built pages ahead
 
 
 def _without(d, keys):

@@ -14,7 +14,7 @@ from mmtool.cli import app
 from mmtool.contract import save_plant
 from mmtool.io import dumps_json, write_json
 from mmtool.models import RobotInterface, default_plant
-from mmtool.reports.pdf import NO_TRACES, build_report, render_report
+from mmtool.reports.pdf import NO_TRACES, PagesAhead, build_report, render_report
 from mmtool.tuning.analysis import analyse, tune_curves
 from mmtool.tuning.interface import SampledInterface
 from mmtool.tuning.margins import loop_margins
@@ -111,6 +111,36 @@ def test_pages_built_in_worker_processes_give_the_same_bytes(inputs):
     a, ra = render_report(**inputs)
     b, rb = render_report(**inputs, jobs=2)
     assert a == b and ra == rb
+
+
+@pytest.mark.parametrize("n_ahead, jobs", [(0, 1), (3, 1), (100, 1), (3, 2)],
+                         ids=["registered-none-built", "three-built", "all-built", "three-built-jobs-2"])
+def test_pages_built_ahead_give_the_same_bytes(inputs, n_ahead, jobs):
+    """PagesAhead (mmtool run builds pages while it waits for its workers): any number of its
+    pages built beforehand, the rest by render_report, the PDF does not change by a byte."""
+    a, ra = render_report(**inputs)
+    ahead = PagesAhead()
+    ahead.add_identification(inputs["identify"])
+    ahead.add_tuning(inputs["tunes"])
+    total = ahead.pending
+    built = sum(ahead.build_one() for _ in range(n_ahead))
+    assert built == min(n_ahead, total) and ahead.pending == total - built
+    b, rb = render_report(**inputs, jobs=jobs, ahead=ahead)
+    assert a == b and ra == rb
+    assert ahead.pending == 0 and not ahead.build_one()  # render_report took the sections out
+
+
+def test_pages_ahead_of_other_inputs_are_not_used(inputs):
+    """A section registered for other objects (equal or not) is ignored: the report builds its own."""
+    a, _ = render_report(**inputs)
+    ahead = PagesAhead()
+    ahead.add_identification(dict(inputs["identify"]))  # equal, but not the object given below
+    ahead.add_tuning(inputs["tunes"][:1])
+    while ahead.build_one():
+        pass
+    b, _ = render_report(**inputs, ahead=ahead)
+    assert a == b
+    assert len(ahead._sections) == 2  # neither section was taken
 
 
 def test_layout_once_gives_the_bytes_of_a_plain_savefig(inputs):
