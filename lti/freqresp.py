@@ -225,9 +225,24 @@ class StateSpaceResponse:
             return np.sqrt(np.sum(np.abs(G.reshape(G.shape[0], -1)) ** 2, axis=1))
         # the largest eigenvalue of the smaller Gram matrix: its absolute error is eps ||G||^2,
         # so sigma_max to round-off (the small singular values would lose accuracy, not the
-        # largest); half the time of the batched SVD on the 12 x 8 responses of COMPleib HE4
+        # largest); half the time of the batched SVD on the 12 x 8 responses of COMPleib HE4.
+        # Where the Gram matrix would overflow or underflow (entries beyond 1e+-150) or the
+        # response is not finite (a pole on the grid): the SVD, which raises LinAlgError on the
+        # latter as it always did.
+        amax = np.max(np.abs(G.reshape(G.shape[0], -1)), axis=1)
+        good = (amax <= 1e150) & ((amax >= 1e-150) | (amax == 0.0))  # False for nan, inf
+        if good.all():
+            return self._gram_top(G, p >= m)
+        out = np.empty(G.shape[0])
+        out[~good] = np.linalg.svd(G[~good], compute_uv=False)[:, 0]
+        out[good] = self._gram_top(G[good], p >= m)
+        return out
+
+    @staticmethod
+    def _gram_top(G: np.ndarray, tall: bool) -> np.ndarray:
+        """sqrt of the largest eigenvalue of ``G^H G`` (``tall``) or ``G G^H``, per frequency."""
         Gh = np.conj(np.swapaxes(G, 1, 2))
-        gram = Gh @ G if p >= m else G @ Gh
+        gram = Gh @ G if tall else G @ Gh
         return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[:, -1], 0.0))
 
 

@@ -406,12 +406,19 @@ class PagesAhead:
         return sum(len(figs) - len(built) for _, figs, _, built in self._sections.values())
 
     def build_one(self) -> bool:
-        """Build and lay out the next page; ``False`` when every registered page is built."""
-        for _, figs, _, built in self._sections.values():
+        """Build and lay out the next page; ``False`` when every registered page is built.
+
+        A page that fails to build drops its section (the error is not raised here):
+        :func:`render_report` builds that section itself and raises the error there, where it
+        would have without pages built ahead (after the other output files are written)."""
+        for name, (_, figs, _, built) in self._sections.items():
             if len(built) < len(figs):
                 j = len(built)
                 fn, a, kw = figs[j][1]
-                built[j] = _laid_out(fn(*a, **kw))
+                try:
+                    built[j] = _laid_out(fn(*a, **kw))
+                except Exception:
+                    del self._sections[name]
                 return True
         return False
 

@@ -82,7 +82,8 @@ def _blocks(zcols: list, pcols: list, target: np.ndarray, n_samples: int, zsign=
     ``zsign``, ``psign`` (sequences of +-1, default all +1): the columns of ``Z`` and ``Phi``
     are ``zsign[i] zcols[i]`` and ``psign[j] pcols[j]`` (e.g. ``-y_f``) without the negated
     copies; the signs are applied to the products, which is exact (round to nearest is
-    symmetric, so ``dot(-a, b) == -dot(a, b)`` to the bit).
+    symmetric, so ``dot(-a, b) == -dot(a, b)``, to the bit except for the sign of an exact
+    zero, which no later operation here can tell apart).
     """
     cache: dict[tuple[int, int], float] = {}
 

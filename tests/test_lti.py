@@ -106,6 +106,21 @@ def test_sigma_max_is_the_largest_singular_value():
     assert sigma_max(A, np.zeros((6, 0)), np.zeros((2, 6)), np.zeros((2, 0)), [1.0]).tolist() == [0.0]
 
 
+@pytest.mark.parametrize("scale", [1e200, 1e-200, 1.0], ids=["huge", "tiny", "unit"])
+def test_sigma_max_beyond_the_gram_matrix_range_and_at_a_pole(scale):
+    """Responses whose Gram matrix would overflow or underflow take the SVD (the same value);
+    a pole on the grid (a non-finite response) raises LinAlgError, as the SVD always did."""
+    rng = np.random.default_rng(2)
+    A = rng.standard_normal((5, 5)) - 5 * np.eye(5)
+    B, C, D = rng.standard_normal((5, 3)), rng.standard_normal((4, 5)), rng.standard_normal((4, 3))
+    w = np.array([0.0, 1.0, 10.0])
+    ref = [np.linalg.svd(G, compute_uv=False)[0] for G in _solve(A, scale * B, C, scale * D, w)]
+    np.testing.assert_allclose(sigma_max(A, scale * B, C, scale * D, w), ref, rtol=1e-13)
+    osc = np.array([[0.0, 1.0], [-1.0, 0.0]])  # poles at +-1j: w = 1 rad/s is on a pole
+    with pytest.raises(np.linalg.LinAlgError):
+        sigma_max(osc, np.eye(2), np.eye(2), np.zeros((2, 2)), [0.5, 1.0])
+
+
 def test_transfer_functions_continuous_and_discrete():
     num, den = [2.0, 3.0], [1.0, 0.4, 25.0]
     w = np.array([0.0, 1.0, 5.0, 40.0])

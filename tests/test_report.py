@@ -130,6 +130,25 @@ def test_pages_built_ahead_give_the_same_bytes(inputs, n_ahead, jobs):
     assert ahead.pending == 0 and not ahead.build_one()  # render_report took the sections out
 
 
+def test_a_page_failing_ahead_fails_in_render_report(inputs, monkeypatch):
+    """An error while building ahead drops the section quietly; render_report rebuilds the
+    section and raises the error where it would have without PagesAhead."""
+    import mmtool.reports.pdf as pdf
+
+    def broken(*a, **kw):
+        raise ValueError("parameter table: boom")
+
+    monkeypatch.setattr(pdf, "parameter_table", broken)
+    ahead = PagesAhead()
+    ahead.add_identification(inputs["identify"])
+    ahead.add_tuning(inputs["tunes"])
+    while ahead.build_one():  # does not raise
+        pass
+    assert list(ahead._sections) == ["tuning"]
+    with pytest.raises(ValueError, match="parameter table: boom"):
+        render_report(**inputs, ahead=ahead)
+
+
 def test_pages_ahead_of_other_inputs_are_not_used(inputs):
     """A section registered for other objects (equal or not) is ignored: the report builds its own."""
     a, _ = render_report(**inputs)

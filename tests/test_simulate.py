@@ -134,3 +134,60 @@ def test_filter_bank_shared_poles_matches_single_filters(intersample, fs):
         one = f.apply(u)
         assert np.max(np.abs(y - one)) <= 1e-9 * np.max(np.abs(one))
     assert len(apply_bank(bank, u, [0, 4])) == 2
+
+
+def _apply_bank_numpy(filters, u):
+    """apply_bank as it was before its compiled FIR pass (one numpy pass per FIR term): the
+    reference of the bit-identity test below."""
+    from mmtool.lti.lfilter import lfilter
+
+    ref = filters[0].modal[1]
+    N = u.shape[0]
+    outs = [f.modal[0] * u for f in filters]
+    need_free = u[0] != 0 and any(sec[2] is not None for f in filters for sec in f.modal[1])
+    delta = np.zeros(N)
+    delta[0] = 1.0
+    for s, (_, a, _) in enumerate(ref):
+        w = lfilter([1.0], a, u)
+        h = lfilter([1.0], a, delta)
+        for j, f in enumerate(filters):
+            b, _, zi = f.modal[1][s]
+            y = outs[j]
+            for lag in range(1, b.size):
+                if b[lag] != 0.0:
+                    y[lag:] += b[lag] * w[:N - lag]
+            if zi is not None and need_free:
+                for lag in range(zi.size):
+                    if zi[lag] != 0.0:
+                        y[lag:] += (zi[lag] * u[0]) * h[:N - lag]
+    return outs
+
+
+@pytest.mark.parametrize("intersample", ["zoh", "foh"])
+@pytest.mark.parametrize("u0", [0.0, 0.7], ids=["u0-zero", "u0-nonzero"])
+@pytest.mark.parametrize("poles", [[-40 + 190j, -40 - 190j, -300.0],
+                                   [-19 + 188j, -19 - 188j, -25 + 502j, -25 - 502j],
+                                   [-19 + 188j, -19 - 188j, -25 + 502j, -25 - 502j, -80 + 940j, -80 - 940j]],
+                         ids=["pair-real", "two-pairs", "three-pairs"])  # the modal form is for order >= 3
+def test_filter_bank_is_the_numpy_bank_to_the_bit(intersample, u0, poles):
+    """The compiled sections and FIR sums of apply_bank add the same terms in the same order as
+    the numpy bank they replaced: identical outputs, also for 2 samples and lags beyond N."""
+    from mmtool.sysid.simulate import apply_bank, discretize_ss
+
+    order = len(poles)
+    rng = np.random.default_rng(order)
+    den = np.real(np.poly(poles))
+    A = np.zeros((order, order))
+    A[:-1, 1:] = np.eye(order - 1)
+    A[-1, :] = -den[:0:-1]
+    B = np.zeros((order, 1))
+    B[-1, 0] = 1.0
+    C = np.vstack([np.eye(order), -den[:0:-1], rng.standard_normal((1, order))])
+    D = np.r_[np.zeros(order), 1.0, 0.3]
+    bank = discretize_ss(A, B, C, D, 1e-3, intersample)
+    assert all(f.modal is not None for f in bank)
+    for N in (9001, 2):
+        u = rng.standard_normal(N)
+        u[0] = u0
+        for got, ref in zip(apply_bank(bank, u), _apply_bank_numpy(bank, u)):
+            assert np.array_equal(got, ref)

@@ -103,8 +103,10 @@ def _modal_grid_max(t: np.ndarray, lam: np.ndarray, r: np.ndarray, D: float, *, 
     ta = t[coarse[:-1]]
     slope = np.exp(np.outer(ta, lam.real)) @ np.abs(r)
     bound = 0.5 * (yc[:-1] + yc[1:] + slope * (t[coarse[1:]] - ta))
-    # a margin for the rounding of y and of the bound: an interval at the level is evaluated
-    tol = 1e-12 * max(abs(best), float(np.max(np.abs(yc))), 1e-300)
+    # a margin for the rounding of y (its terms reach |D| + 2 sum |r / lam| before they cancel)
+    # and of the bound: an interval at the level is evaluated
+    scale = abs(float(D)) + 2.0 * float(np.sum(np.abs(r / lam)))
+    tol = 1e-12 * max(abs(best), float(np.max(np.abs(yc))), 1e-300) + 16.0 * np.finfo(float).eps * scale
     open_ = np.flatnonzero(bound >= best - tol)
     if open_.size:
         inner = np.concatenate([np.arange(coarse[k] + 1, coarse[k + 1]) for k in open_])
