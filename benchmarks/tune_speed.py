@@ -23,6 +23,10 @@ rb         10.2     14.28       0.99877   1.5218     11      (load 1.7)
 robust     see the docstring of the commit / docs/tuning.md
 =========  =======  ==========  ========  =========  ======
 
+The same run on an idle 2-core machine, 2026-12-24 (load ~1; docs/tuning.md, changelog
+"Tuning in seconds, part 3"): unified 3.3 s (baseline 25.7 s), lf 3.4 s (22.1 s), rb 0.8 s
+(3.8 s), robust 32.1 s (dabbb1c: 103.9 s); w_co,F +0.10 / -0.16 / -0.03 / 0.00 %.
+
     .venv/bin/python benchmarks/tune_speed.py [--cases unified lf rb robust] [--jobs 0]
         [--baseline-rev 522d187] [--robust-baseline-rev dabbb1c] [--no-baseline]
 """
