@@ -20,7 +20,8 @@ HE4 88.2 s 22.8382 (28.6 s on an idle machine, the issue), HF2D11 42.9 s 76961.2
 On an idle 2-core machine, 2026-12-24, new / baseline in the same run: AC2 0.71 / 1.59 s,
 HE1 0.55 / 1.62 s, AC15 1.06 / 3.46 s, REA1 0.57 / 1.78 s, HE4 4.95 / 17.08 s (gamma
 22.83817 both), HF2D11 1.78 / 4.42 s (76943.07 vs 76961.6); gamma ratios new / baseline
-1.0000000 (AC2, AC15), 1.0000001 (HE1, REA1: the polish's stopping accuracy), 0.9999997 (HE4),
+1.0000000 (AC2, AC15), 1.0000001 (HE1, REA1: the baseline went 4-6x further out in gain
+along the ray where their gamma keeps falling, docs/tuning.md), 0.9999997 (HE4),
 0.99976 (HF2D11).
 
 Run: ``.venv/bin/python benchmarks/hinfstruct_compleib.py [--starts 8] [--problems AC2,HE4]
