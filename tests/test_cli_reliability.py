@@ -387,12 +387,14 @@ def test_sigterm_takes_the_interrupt_path_and_keeps_the_previous_output(tmp_path
     import time
 
     plant = tmp_path / "plant.json"
-    save_plant(plant, paper_plant())
+    plant.write_bytes((Path(__file__).resolve().parents[1] / "data" / "default" / "truth.json").read_bytes())
     out = tmp_path / "tune.json"
     out.write_text('{"previous": true}\n')
+    # the robust tune over the 18 models (about 30 s on an idle 2-core machine): long enough to be
+    # interrupted on any machine (the single-model unified tune now ends in about 3 s)
     p = subprocess.Popen([sys.executable, "-m", "mmtool.cli", "-q", "tune", str(plant), "--arch", "unified",
-                          "--json", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # imports + the first solves of the weight loop (a full loop takes > 20 s)
+                          "--robust", "--json", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # imports + the first solves of the weight loop
     assert p.poll() is None, "tune finished before it could be interrupted"
     os.kill(p.pid, signal.SIGTERM)
     _, err = p.communicate(timeout=60)
