@@ -21,8 +21,18 @@ from ..errors import OptionError
 
 __all__ = ["lfilter", "lfilter_sections"]
 
-_KERNEL = None
-_SECTIONS = None
+_COMPILED: dict = {}
+
+
+def compiled(fn):
+    """``fn`` compiled by numba once per process (``nogil``; cached on disk; no fast-math, so
+    no fused multiply-add: the operations as written, to the bit)."""
+    k = _COMPILED.get(fn)
+    if k is None:
+        import numba
+
+        k = _COMPILED[fn] = numba.njit(cache=True, nogil=True)(fn)
+    return k
 
 
 def _df2t(b, a, x, z, y):
@@ -66,15 +76,6 @@ def _df2t(b, a, x, z, y):
         y[k] = yk
 
 
-def _kernel():
-    global _KERNEL
-    if _KERNEL is None:
-        import numba
-
-        _KERNEL = numba.njit(cache=True, nogil=True)(_df2t)
-    return _KERNEL
-
-
 def lfilter(b, a, x, zi=None):
     """Filter the 1-D sequence ``x`` with ``b(z^-1) / a(z^-1)`` (as :func:`scipy.signal.lfilter`).
 
@@ -93,24 +94,39 @@ def lfilter(b, a, x, zi=None):
     y : ndarray, shape (N,)
         Output; with ``zi`` the tuple ``(y, zf)``, ``zf`` the final state.
     """
+    b, a = _coefficients(b, a, "lfilter")
+    m = b.size
+    x = _samples(x, "lfilter")
+    z = np.zeros(m - 1) if zi is None else np.array(zi, dtype=float).reshape(m - 1)
+    y = np.empty_like(x)
+    compiled(_df2t)(b, a, x, z, y)
+    return y if zi is None else (y, z)
+
+
+def _coefficients(b, a, what: str, max_size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``b``, ``a`` as float arrays padded with zeros to the same length, validated."""
     b = np.atleast_1d(np.asarray(b, dtype=float))
     a = np.atleast_1d(np.asarray(a, dtype=float))
-    if b.ndim != 1 or a.ndim != 1 or b.size == 0 or a.size == 0:
-        raise OptionError("lfilter: b and a must be non-empty 1-D coefficient sequences")
-    if a[0] == 0.0:
-        raise OptionError("lfilter: a[0] must be non-zero (it normalizes the difference equation)")
     m = max(a.size, b.size)
+    if b.ndim != 1 or a.ndim != 1 or b.size == 0 or a.size == 0:
+        raise OptionError(f"{what}: b and a must be non-empty 1-D coefficient sequences")
+    if max_size is not None and m > max_size:
+        raise OptionError(f"{what}: each b and a must have at most {max_size} coefficients (order <= "
+                          f"{max_size - 1}), got {m}")
+    if a[0] == 0.0:
+        raise OptionError(f"{what}: a[0] must be non-zero (it normalizes the difference equation)")
     if a.size < m:
         a = np.concatenate([a, np.zeros(m - a.size)])
     if b.size < m:
         b = np.concatenate([b, np.zeros(m - b.size)])
+    return b, a
+
+
+def _samples(x, what: str) -> np.ndarray:
     x = np.ascontiguousarray(x, dtype=float)
     if x.ndim != 1:
-        raise OptionError(f"lfilter: x must be 1-D, got shape {x.shape}")
-    z = np.zeros(m - 1) if zi is None else np.array(zi, dtype=float).reshape(m - 1)
-    y = np.empty_like(x)
-    _kernel()(b, a, x, z, y)
-    return y if zi is None else (y, z)
+        raise OptionError(f"{what}: x must be 1-D, got shape {x.shape}")
+    return x
 
 
 def _df2t_sections(bn, an, order, x, y):
@@ -136,7 +152,7 @@ def _df2t_sections(bn, an, order, x, y):
             y[s, k] = yk
 
 
-def lfilter_sections(bs, as_, x) -> np.ndarray:
+def lfilter_sections(bs, as_, x, *, out: np.ndarray | None = None) -> np.ndarray:
     """Several filters of order <= 2 (e.g. the sections of a parallel form) on one input:
     row ``s`` is ``lfilter(bs[s], as_[s], x)`` to the bit, computed in one compiled pass.
 
@@ -146,6 +162,8 @@ def lfilter_sections(bs, as_, x) -> np.ndarray:
         Numerator and denominator of each filter (``as_[s][0] != 0``, at most 3 coefficients).
     x : array_like, shape (N,)
         Input samples.
+    out : ndarray, shape (S, N), optional
+        C-contiguous float array to write the outputs into (default: a new one).
 
     Returns
     -------
@@ -157,28 +175,15 @@ def lfilter_sections(bs, as_, x) -> np.ndarray:
     bn, an = np.zeros((S, 3)), np.zeros((S, 3))
     order = np.zeros(S, dtype=np.int64)
     for i, (b, a) in enumerate(zip(bs, as_)):
-        b = np.atleast_1d(np.asarray(b, dtype=float))
-        a = np.atleast_1d(np.asarray(a, dtype=float))
-        m = max(a.size, b.size)
-        if b.ndim != 1 or a.ndim != 1 or b.size == 0 or a.size == 0 or m > 3:
-            raise OptionError("lfilter_sections: each b and a must be a non-empty 1-D sequence of at most "
-                              "3 coefficients (order <= 2)")
-        if a[0] == 0.0:
-            raise OptionError("lfilter_sections: a[0] must be non-zero (it normalizes the difference equation)")
-        bp, ap = np.zeros(m), np.zeros(m)  # padded, then divided (as lfilter: 0 / a0 keeps its sign)
-        bp[:b.size] = b
-        ap[:a.size] = a
-        bn[i, :m] = bp / a[0]
-        an[i, :m] = ap / a[0]
-        order[i] = m - 1
-    x = np.ascontiguousarray(x, dtype=float)
-    if x.ndim != 1:
-        raise OptionError(f"lfilter_sections: x must be 1-D, got shape {x.shape}")
-    y = np.empty((S, x.size))
-    global _SECTIONS
-    if _SECTIONS is None:
-        import numba
-
-        _SECTIONS = numba.njit(cache=True, nogil=True)(_df2t_sections)
-    _SECTIONS(bn, an, order, x, y)
-    return y
+        b, a = _coefficients(b, a, "lfilter_sections", max_size=3)
+        bn[i, :b.size] = b / a[0]  # as _df2t: the padded coefficients divided (0 / a0 keeps its sign)
+        an[i, :a.size] = a / a[0]
+        order[i] = a.size - 1
+    x = _samples(x, "lfilter_sections")
+    if out is None:
+        out = np.empty((S, x.size))
+    elif out.shape != (S, x.size) or out.dtype != float or not out.flags.c_contiguous:
+        raise OptionError(f"lfilter_sections: out must be a C-contiguous float array of shape {(S, x.size)}, "
+                          f"got {out.dtype} {out.shape}")
+    compiled(_df2t_sections)(bn, an, order, x, out)
+    return out

@@ -74,16 +74,16 @@ def _accumulate(blocks, p: int, k_off: int, n_exp: int):
     return R, r, Pm, sq
 
 
-def _blocks(zcols: list, pcols: list, target: np.ndarray, n_samples: int, zsign=None, psign=None):
+def _blocks(zcols: list, pcols: list, target: np.ndarray, n_samples: int, signs=None):
     """``(Z^T Phi, Z^T target, Z^T Z, diag Z^T Z)`` of one experiment.
 
     Inner products of the distinct columns, each computed once (symmetric cache) with
     ``np.dot`` on the existing arrays: no (k, N) stacking copy.  ``None`` is the constant 1.
-    ``zsign``, ``psign`` (sequences of +-1, default all +1): the columns of ``Z`` and ``Phi``
-    are ``zsign[i] zcols[i]`` and ``psign[j] pcols[j]`` (e.g. ``-y_f``) without the negated
-    copies; the signs are applied to the products, which is exact (round to nearest is
-    symmetric, so ``dot(-a, b) == -dot(a, b)``, to the bit except for the sign of an exact
-    zero, which no later operation here can tell apart).
+    ``signs`` (a sequence of +-1, default all +1): column ``i`` of ``Z`` and of ``Phi`` is
+    ``signs[i] zcols[i]`` and ``signs[i] pcols[i]`` (e.g. ``-y_f``) without the negated copies;
+    the signs are applied to the products, which is exact (round to nearest is symmetric, so
+    ``dot(-a, b) == -dot(a, b)``, to the bit except for the sign of an exact zero, which no
+    later operation here can tell apart).
     """
     cache: dict[tuple[int, int], float] = {}
 
@@ -106,10 +106,9 @@ def _blocks(zcols: list, pcols: list, target: np.ndarray, n_samples: int, zsign=
     R = np.array([[ip(a, b) for b in pcols] for a in zcols])
     r = np.array([ip(a, target) for a in zcols])
     Pm = np.array([[ip(a, b) for b in zcols] for a in zcols])
-    if zsign is not None or psign is not None:
-        zs = np.ones(len(zcols)) if zsign is None else np.asarray(zsign, dtype=float)
-        ps = np.ones(len(pcols)) if psign is None else np.asarray(psign, dtype=float)
-        R = R * zs[:, None] * ps[None, :]
-        r = r * zs
-        Pm = Pm * zs[:, None] * zs[None, :]
+    if signs is not None:
+        sg = np.asarray(signs, dtype=float)
+        R = R * sg[:, None] * sg[None, :]
+        r = r * sg
+        Pm = Pm * sg[:, None] * sg[None, :]
     return R, r, Pm, np.diag(Pm).copy()

@@ -38,7 +38,7 @@ import scipy.linalg
 
 from ..errors import DataError, OptionError
 from ..lti.hold import zoh
-from ..lti.lfilter import lfilter, lfilter_sections
+from ..lti.lfilter import compiled, lfilter, lfilter_sections
 from .blas import one_blas_thread
 
 __all__ = ["INTERSAMPLE", "DiscreteFilter", "apply_bank", "check_intersample", "discretize_ss",
@@ -120,9 +120,11 @@ def apply_bank(filters, u: np.ndarray, which=None) -> list[np.ndarray]:
         delta = np.zeros(N)
         delta[0] = 1.0
     S = len(ref)
-    W = lfilter_sections([[1.0]] * S, [a for _, a, _ in ref], u)  # each section's 1/a_s on u, once
-    if need_free:  # and on the unit impulse (the free response, foh)
-        H = lfilter_sections([[1.0]] * S, [a for _, a, _ in ref], delta)
+    ones, dens = [[1.0]] * S, [a for _, a, _ in ref]
+    X = np.empty((2 * S if need_free else S, N))
+    lfilter_sections(ones, dens, u, out=X[:S])  # rows 0..S-1: each section's 1/a_s on u, once
+    if need_free:  # rows S..2S-1: on the unit impulse (the free response, foh)
+        lfilter_sections(ones, dens, delta, out=X[S:])
     # per output its terms (row of W or H, lag, coefficient) in the order they are added
     rows, lags, coefs, starts = [], [], [], [0]
     for f in sel:
@@ -141,13 +143,10 @@ def apply_bank(filters, u: np.ndarray, which=None) -> list[np.ndarray]:
         starts.append(len(rows))
     d = np.array([f.modal[0] for f in sel], dtype=float)
     Y = np.empty((len(sel), N))
-    _fir_kernel()(np.ascontiguousarray(u, dtype=float), d, np.concatenate([W, H]) if need_free else W,
-                  np.array(rows, dtype=np.int64), np.array(lags, dtype=np.int64), np.array(coefs, dtype=float),
-                  np.array(starts, dtype=np.int64), Y)
+    compiled(_fir_sum)(np.ascontiguousarray(u, dtype=float), d, X, np.array(rows, dtype=np.int64),
+                       np.array(lags, dtype=np.int64), np.array(coefs, dtype=float),
+                       np.array(starts, dtype=np.int64), Y)
     return list(Y)
-
-
-_FIR = None
 
 
 def _fir_sum(u, d, X, rows, lags, coefs, starts, Y):
@@ -172,16 +171,6 @@ def _fir_sum(u, d, X, rows, lags, coefs, starts, Y):
                 xs = X[rows[t], lo - lag:k1 - lag]
                 for i in range(ys.shape[0]):
                     ys[i] = ys[i] + c * xs[i]
-
-
-def _fir_kernel():
-    """:func:`_fir_sum` compiled (numba, cached on disk; no fast-math, so no fused multiply-add)."""
-    global _FIR
-    if _FIR is None:
-        import numba
-
-        _FIR = numba.njit(cache=True, nogil=True)(_fir_sum)
-    return _FIR
 
 
 def _apply_modal(modal: tuple, u: np.ndarray) -> np.ndarray:

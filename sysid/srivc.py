@@ -184,7 +184,7 @@ def _ls_svf_core(prep: _Prepared, n: int, m: int, lam: float, intersample: str, 
             if k_start == n + 2:
                 cols.append(bank[0].apply(prep.t[e]))
         sign = [-1.0] * n + [1.0] * (len(cols) - n)  # the regressors -y_f^(k), without negated copies
-        blocks.append(_blocks(cols, cols, yf[n], exp.n_samples, sign, sign))
+        blocks.append(_blocks(cols, cols, yf[n], exp.n_samples, sign))
     R, r, Pm, sq = _accumulate(blocks, p, k_start, len(prep.exps))
     cons = None
     if cons_theta is not None:
@@ -242,7 +242,7 @@ def _srivc_pass(prep: _Prepared, theta: np.ndarray, n: int, m: int, intersample:
         pcols = [yf[k] for k in range(n - 1, -1, -1)] + ucols + extra
         zcols = [xf[k] for k in range(n - 1, -1, -1)] + ucols + extra
         sign = [-1.0] * n + [1.0] * (len(zcols) - n)
-        blocks.append(_blocks(zcols, pcols, yf[n], exp.n_samples, sign, sign))
+        blocks.append(_blocks(zcols, pcols, yf[n], exp.n_samples, sign))
         if instruments is not None:
             instruments.append([-c for c in zcols[:n]] + zcols[n:])
     return blocks, xhat_all, not np.array_equal(fden, den)

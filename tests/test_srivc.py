@@ -452,6 +452,6 @@ def test_normal_equation_signs_equal_negated_columns_to_the_bit():
     target = rng.standard_normal(N)
     sign = [-1.0] * 3 + [1.0] * 3
     ref = _blocks([-c for c in x] + u + [None], [-c for c in y] + u + [None], target, N)
-    new = _blocks(x + u + [None], y + u + [None], target, N, sign, sign)
+    new = _blocks(x + u + [None], y + u + [None], target, N, sign)
     for r, n in zip(ref, new):
         assert np.array_equal(r, n)
