@@ -315,10 +315,11 @@ class _pages:
             _FORKED_FIGURES = self.figures
             self.pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(todo)),
                                             mp_context=multiprocessing.get_context("fork"))
-            built = self.pool.map(_forked_page, todo)  # in the order of todo: the pages' order
-            return (self.ready.pop(i) if i in self.ready else next(built) for i in range(len(self.figures)))
-        return (self.ready.pop(i) if i in self.ready else _laid_out(fn(*a, **kw))
-                for i, (_, (fn, a, kw)) in enumerate(self.figures))
+            built = self.pool.map(_forked_page, todo)
+        else:
+            built = (_laid_out(fn(*a, **kw)) for fn, a, kw in (self.figures[i][1] for i in todo))
+        # built yields the pages of todo in their order, which is the pages' order
+        return (self.ready.pop(i) if i in self.ready else next(built) for i in range(len(self.figures)))
 
     def __exit__(self, *exc):
         global _FORKED_FIGURES
@@ -328,13 +329,19 @@ class _pages:
         return False
 
 
-def _identification_figures(identify: Any) -> tuple[list, list[str]]:
-    """The identification section's pages ``(name, (fn, args, kwargs))`` and its notes."""
-    figures: list[tuple[str, Any]] = []
+def _adder(figures: list):
+    """``add(name, fn, *args, **kwargs)``: appends the page ``(name, (fn, args, kwargs))`` to ``figures``."""
 
     def add(name, fn, *a, **kw):
         figures.append((name, (fn, a, kw)))
 
+    return add
+
+
+def _identification_figures(identify: Any) -> tuple[list, list[str]]:
+    """The identification section's pages ``(name, (fn, args, kwargs))`` and its notes."""
+    figures: list[tuple[str, Any]] = []
+    add = _adder(figures)
     traces, tnotes = identification_traces(identify)
     for axis, trs in traces.items():
         add(f"identification {axis}: time series", identification_time_series, trs,
@@ -352,10 +359,7 @@ def _identification_figures(identify: Any) -> tuple[list, list[str]]:
 def _tuning_figures(tunes: list[dict]) -> list:
     """The tuning section's pages ``(name, (fn, args, kwargs))`` (``tunes``: tune JSON dicts)."""
     figures: list[tuple[str, Any]] = []
-
-    def add(name, fn, *a, **kw):
-        figures.append((name, (fn, a, kw)))
-
+    add = _adder(figures)
     by_axis: dict[str, list[dict]] = {}
     for t in tunes:
         by_axis.setdefault(str(t.get("axis", "x")), []).append(t)
@@ -486,9 +490,7 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         figures.extend(figs)
         missing.extend(notes)
 
-    def add(name, fn, *a, **kw):
-        figures.append((name, (fn, a, kw)))
-
+    add = _adder(figures)
     if identify is not None:
         section("identification", (identify,), lambda: _identification_figures(identify))
     if tunes:
