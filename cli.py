@@ -72,10 +72,13 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
             error_line(str(e))
             raise typer.Exit(e.exit_code) from None
         except KeyboardInterrupt:
+            from .processes import interrupt_reported
+
             if STATE.debug:
                 traceback.print_exc()
             error_line("interrupted; outputs written before the interruption are intact, "
                        "the interrupted one was not written")
+            interrupt_reported()
             raise typer.Exit(EXIT_INTERRUPTED) from None
         except Exception as e:  # a bug: say so in one line, traceback only with --debug
             if STATE.debug:
@@ -990,31 +993,24 @@ def _is_click_error(e: BaseException) -> bool:
 
 
 def main() -> None:
-    """Console-script entry point.
+    """Console-script entry point (called by :func:`mmtool.__main__.main`).
 
-    The parser's own usage errors (unknown option, missing argument, bad value) become one
-    line on stderr like every other error, with their exit status (2 for usage).
+    Its first statement installs the interrupt handlers (:mod:`mmtool.processes`; again, when
+    run as ``python -m mmtool.cli``).  The parser's own usage errors (unknown option, missing
+    argument, bad value) become one line on stderr like every other error, with their exit
+    status (2 for usage).
     """
-    import os
-    import signal
+    from .processes import command_finished, exit_interrupted, install_interrupt_handlers, interrupt_reported
 
-    main_pid = os.getpid()
-
-    def _terminated(signum: int, frame: Any) -> None:
-        # SIGTERM (e.g. `timeout`, a batch scheduler) takes the Ctrl-C path: temporary files are
-        # removed, earlier outputs stay intact, exit status 130.  Forked workers (--jobs) die as usual.
-        if os.getpid() != main_pid:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            os.kill(os.getpid(), signal.SIGTERM)
-            return
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, _terminated)
+    install_interrupt_handlers()
     try:
         status = app(prog_name="mmtool", standalone_mode=False)
-    except typer.Abort:  # Ctrl-C or end of input while the parser was prompting
+        if status == EXIT_INTERRUPTED and not interrupt_reported(False):
+            raise KeyboardInterrupt  # typer's silent exit 130 for a Ctrl-C while it parsed
+    except (typer.Abort, KeyboardInterrupt):  # Ctrl-C while the parser ran (or prompted)
         error_line("interrupted; nothing was written")
-        sys.exit(EXIT_INTERRUPTED)
+        interrupt_reported()
+        exit_interrupted(EXIT_INTERRUPTED)
     except Exception as e:
         if not _is_click_error(e):
             raise
@@ -1026,6 +1022,10 @@ def main() -> None:
         hint = f"; see '{ctx.command_path} --help'" if ctx is not None else ""
         error_line(f"{where}{e.format_message().rstrip('.')}{hint}")
         sys.exit(e.exit_code)
+    finally:
+        command_finished()
+    if status == EXIT_INTERRUPTED:
+        exit_interrupted(EXIT_INTERRUPTED)  # not sys.exit: processes.exit_interrupted says why
     sys.exit(status if isinstance(status, int) else 0)
 
 

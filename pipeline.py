@@ -288,17 +288,17 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     workers = (os.cpu_count() or 1) if jobs == 0 else jobs
     pool = None
     ahead = None  # jobs > 1: report pages built here while this process waits for the workers
-    if workers > 1:  # tunes, then each architecture's experiments as soon as its tunes are done
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(max_workers=workers)
-        tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf", opts)
-                     for arch in PAPER_NAMES for a in tune_axes}
-        ahead = PagesAhead()
-        ahead.add_identification(ident_d)
     exp_jobs: dict[str, Any] = {}
     pieces = _experiment_pieces(kinds, n_runs)
     try:
+        if workers > 1:  # tunes, then each architecture's experiments as soon as its tunes are done
+            from .processes import process_pool
+
+            pool = process_pool(workers)
+            tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf",
+                                                opts) for arch in PAPER_NAMES for a in tune_axes}
+            ahead = PagesAhead()
+            ahead.add_identification(ident_d)
         for arch in PAPER_NAMES:
             method = lf_method if arch == "lf" else "hinf"
             per = {}
@@ -338,9 +338,14 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                 gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in PAPER_NAMES}
                 res = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=n_runs, seed=seed, quick=quick,
                                       config=DEFAULT_CONFIG, progress=progress)
-    finally:
+    except BaseException:  # an error or Ctrl-C: end the workers now, not after their running tasks
         if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            from .processes import stop_pool
+
+            stop_pool(pool)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)  # every task is done
     if lf_method == "manual":
         notes.append("lf tuned by the paper's manual recipe (the paper's comparison); --lf-method hinf for H-infinity")
     if quick:

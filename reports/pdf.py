@@ -310,21 +310,25 @@ class _pages:
         global _FORKED_FIGURES
         todo = [i for i in range(len(self.figures)) if i not in self.ready]
         if self.jobs > 1 and len(todo) > 1 and "fork" in multiprocessing.get_all_start_methods():
-            from concurrent.futures import ProcessPoolExecutor
+            from ..processes import process_pool
 
             _FORKED_FIGURES = self.figures
-            self.pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(todo)),
-                                            mp_context=multiprocessing.get_context("fork"))
+            self.pool = process_pool(min(self.jobs, len(todo)))  # forked: the workers read _FORKED_FIGURES
             built = self.pool.map(_forked_page, todo)
         else:
             built = (_laid_out(fn(*a, **kw)) for fn, a, kw in (self.figures[i][1] for i in todo))
         # built yields the pages of todo in their order, which is the pages' order
         return (self.ready.pop(i) if i in self.ready else next(built) for i in range(len(self.figures)))
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, *exc):
         global _FORKED_FIGURES
         if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+            if exc_type is None:
+                self.pool.shutdown(wait=True, cancel_futures=True)
+            else:  # an error or Ctrl-C: end the workers without waiting for their pages
+                from ..processes import stop_pool
+
+                stop_pool(self.pool)
             _FORKED_FIGURES = []
         return False
 

@@ -521,18 +521,17 @@ def _run(tasks: list[tuple[DatasetSpec, float | None, float, bool]], pool: Proce
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
-    """Worker processes, forked where the platform can (fast: nothing is re-imported, and it
-    works from scripts without an ``if __name__ == "__main__"`` guard), spawned elsewhere.
+    """Worker processes (:func:`mmtool.processes.process_pool`: forked where the platform can,
+    spawned elsewhere; Ctrl-C stops them through this process).
 
     Forking a process that runs threads (e.g. a progress bar's refresh thread) is safe here
     because a worker touches no lock the parent's threads may hold: it writes nothing to
     stdout/stderr (warnings are silenced in :func:`_worker`; the estimators report theirs in
     the result) and uses no logging.
     """
-    import multiprocessing as mp
+    from ..processes import process_pool
 
-    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method))
+    return process_pool(workers)
 
 
 def _as_completed(futures):
@@ -975,6 +974,8 @@ def identify_manifest(path: str | os.PathLike, *, jobs: int = 1,
         if d.model in ("lowpass2", "flexure"):
             firsts.setdefault(d.group, d.id)
     want = set(firsts.values())
+    from ..processes import stop_pool
+
     pool = _pool(min(jobs, total)) if jobs > 1 and total > 1 else None
     try:
         rs1 = _run([(d, None, 0.0, d.id in want) for d in first], pool, Path(m.path), progress, 0, total)
@@ -990,9 +991,12 @@ def identify_manifest(path: str | os.PathLike, *, jobs: int = 1,
         rs2 = _run(tasks, pool, Path(m.path), progress, len(first), total)
         results.update((d.id, r) for d, (r, _) in zip(flex, rs2))
         traces.update((d.id, tr) for d, (_, tr) in zip(flex, rs2) if tr is not None)
-    finally:
+    except BaseException:  # an error or Ctrl-C: end the workers without waiting for their tasks
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            stop_pool(pool)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)
     ordered = {d.id: results[d.id] for d in m.datasets}
     rs = list(ordered.values())
     groups = aggregate_results(m.datasets, rs)

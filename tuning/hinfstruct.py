@@ -494,6 +494,9 @@ def _share(counter, results) -> None:
     put as ``(-1, its text)`` so that the parent raises instead of waiting."""
     import traceback
 
+    from ..processes import worker_init
+
+    worker_init()  # Ctrl-C reaches the parent too, which ends the workers; SIGTERM ends this one at once
     try:
         n = len(_WORK[2])
         while True:
@@ -548,6 +551,8 @@ def _run_starts(prob: _Problem, tr: BoundedTransform, xstarts: Sequence[np.ndarr
     import multiprocessing
     import queue
 
+    from ..processes import signals_held
+
     ctx = multiprocessing.get_context("fork")
     counter = ctx.Value("i", first)
     results = ctx.Queue()
@@ -556,8 +561,9 @@ def _run_starts(prob: _Problem, tr: BoundedTransform, xstarts: Sequence[np.ndarr
     done: dict[int, Any] = {}
     nxt = first
     try:
-        for p in procs:
-            p.start()
+        with signals_held():  # a Ctrl-C during the forks interrupts right after them (mmtool.processes)
+            for p in procs:
+                p.start()
         running = len(procs)
 
         def drain(block: bool) -> None:
