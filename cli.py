@@ -128,6 +128,30 @@ def progress_renderer(quiet: Optional[bool] = None) -> Iterator[Optional[Callabl
             bar.stop()
 
 
+def _lock_outputs(command: str, *paths: Optional[Path]):
+    """The locks (:class:`mmtool.io.folder_lock`) of every folder that gets two or more of a
+    command's output files: a second command writing a set of files into that folder meanwhile
+    is refused (docs/errors.md, "Nothing is lost").  A context manager."""
+    from contextlib import ExitStack
+    import os
+
+    from .io import folder_lock
+
+    per: dict[str, int] = {}
+    for p in paths:
+        if p is not None:
+            folder = os.path.realpath(Path(p).parent if str(Path(p).parent) else ".")
+            per[folder] = per.get(folder, 0) + 1
+    stack = ExitStack()
+    try:
+        for folder in sorted(f for f, n in per.items() if n > 1):
+            stack.enter_context(folder_lock(folder, command))
+    except BaseException:
+        stack.close()
+        raise
+    return stack
+
+
 def echo(text: str = "") -> None:
     """Write a line of the human-readable summary to stdout.
 
@@ -326,10 +350,11 @@ def _write_ident_json(json_out: Optional[Path], result: Any, data: list[dict], n
 
     doc = identify_fit_document(result, data=data, notes=notes, frf_check=frf_check)
     _check_mat(mat_out)
-    if json_out is not None:
-        write_json(json_out, doc)
-        echo(f"wrote {json_out}")
-    _write_mat(mat_out, doc)
+    with _lock_outputs("mmtool identify", json_out, mat_out):
+        if json_out is not None:
+            write_json(json_out, doc)
+            echo(f"wrote {json_out}")
+        _write_mat(mat_out, doc)
 
 
 _MAT_HELP = "Also write the JSON's content as a MATLAB .mat file here (structs; docs/contract.md)."
@@ -343,14 +368,15 @@ def _check_mat(mat_out: Optional[Path]) -> None:
         check_writable(mat_out)
 
 
-def _write_mat(mat_out: Optional[Path], doc: Any) -> None:
+def _write_mat(mat_out: Optional[Path], doc: Any, quiet: bool = False) -> None:
     """``--mat``: the JSON document as a .mat file (:func:`mmtool.export.mat.write_mat`)."""
     if mat_out is None:
         return
     from .export.mat import write_mat
 
     write_mat(mat_out, doc)
-    echo(f"wrote {mat_out}")
+    if not quiet:
+        echo(f"wrote {mat_out}")
 
 
 @identify_app.command("lowpass2")
@@ -508,11 +534,16 @@ def identify_manifest_cmd(
 
     Failed expect checks are listed and give exit status 1 (outputs still written); see --ignore-expect.
     """
+    _check_mat(mat_out)
+    with _lock_outputs("mmtool identify", json_out, report_json, mat_out):
+        _identify_manifest_locked(manifest, json_out, jobs, report_json, ignore_expect, mat_out, quiet)
+
+
+def _identify_manifest_locked(manifest, json_out, jobs, report_json, ignore_expect, mat_out, quiet) -> None:
     from .contract import save_plant, write_identify_results
     from .errors import DataError, PlantError
     from .sysid.manifest import identify_manifest
 
-    _check_mat(mat_out)
     with progress_renderer(True if quiet else None) as cb:
         res = identify_manifest(manifest, jobs=jobs, progress=cb)
     _render_manifest(res)
@@ -573,7 +604,10 @@ def emulate_identification_cmd(
     if seed < 0:
         raise OptionError(f"--seed {seed}: must be >= 0")
     plan = RecordingPlan(axes=ax, positions=positions, repetitions=repetitions)
-    with progress_renderer(quiet or STATE.quiet) as progress:
+    from .io import folder_lock
+
+    with folder_lock(out, "mmtool emulate identification", create=True), \
+            progress_renderer(quiet or STATE.quiet) as progress:
         r = make_identification_recordings(p, out, seed=seed, plan=plan, progress=progress,
                                            name=name or out.resolve().name)
     echo(f"wrote {r.n_datasets} emulated recordings ({r.n_samples} samples, {r.bytes / 1e6:.2f} MB) "
@@ -681,12 +715,13 @@ def tune_cmd(
                               rel_tol=tol, seed=seed, K_hf_F=k_hf_f, min_delay_margin=min_delay_margin,
                               robot=plant.axis(a).robot if overridden else None, robot_source=ROBOT_SOURCE,
                               jobs=jobs, progress=progress)
-    if json_out is not None:
-        write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
-    if mat_out is not None:
-        from .contract import tune_document
+    with _lock_outputs("mmtool tune", json_out, mat_out):
+        if json_out is not None:
+            write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
+        if mat_out is not None:
+            from .contract import tune_document
 
-        _write_mat(mat_out, tune_document(results, arch=arch, method=method, all_axes=axis == "all"))
+            _write_mat(mat_out, tune_document(results, arch=arch, method=method, all_axes=axis == "all"))
     for a, r in results.items():
         d = r.to_dict()
         wco = (f"{r.wco_F_hz:.4g} Hz" if r.wco_F_hz is not None else
@@ -747,7 +782,10 @@ def export_cmd(
         raise OptionError(f"--format {fmt!r}: unknown; use one of {', '.join(FORMATS)}")
     ex = export_controller(tune_file, rate, axis=axis)
     _check_mat(mat_out)  # an unwritable --mat must not leave the main output written
-    files = write_export(ex, out, fmt)
+    lock = _lock_outputs("mmtool export", out, out if fmt == "c" else None, mat_out)  # c: PATH.h and PATH.c
+    with lock:
+        files = write_export(ex, out, fmt)
+        _write_mat(mat_out, ex.to_dict(), quiet=True)
     blocks = sum(len(c.blocks) for c in ex.axes.values())
     echo(f"{ex.arch}: {blocks} blocks, {'axis' if len(ex.axes) == 1 else 'axes'} {', '.join(ex.axes)}, "
          f"at {ex.rate_hz:g} Hz (Tustin; every block starts from rest)")
@@ -757,7 +795,8 @@ def export_cmd(
     for w in ex.warnings:
         echo(f"  warning: {w}")
     echo("wrote " + " and ".join(str(f) for f in files))
-    _write_mat(mat_out, ex.to_dict())
+    if mat_out is not None:
+        echo(f"wrote {mat_out}")
 
 
 @app.command("hinfstruct")
@@ -883,12 +922,13 @@ def experiment_cmd(
         out = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
                               config=config, friction=friction, progress=progress)
     table = out["table"]
-    write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
-                      config=config, gains_files=gains_files, results=out["results"], table=table)
     if csv_out is None and kind == "all":
         csv_out = json_out.with_suffix(".csv")
-    if csv_out is not None:
-        atomic_write_text(csv_out, table.to_csv())
+    with _lock_outputs("mmtool experiment", json_out, csv_out):
+        write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
+                          config=config, gains_files=gains_files, results=out["results"], table=table)
+        if csv_out is not None:
+            atomic_write_text(csv_out, table.to_csv())
     from .architectures.paper import PAPER_NAMES
 
     done = set(out["results"])

@@ -32,6 +32,7 @@ import numpy as np
 from .errors import DataError, OptionError
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "read_json", "to_jsonable",
+           "LOCK_NAME", "folder_lock",
            "Signals", "load_signals", "load_table", "DATA_SUFFIXES",
            "MAX_DT_DEVIATION", "write_table"]
 
@@ -76,6 +77,128 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
                             f"intact; free space or choose another output path") from None
         raise
     return path
+
+
+#: The lock file of an output folder (:func:`folder_lock`); it exists only while a command holds it.
+LOCK_NAME = ".mmtool.lock"
+
+
+class folder_lock:
+    """Context manager: this process writes a set of files into ``folder``; another mmtool
+    process that tries the same meanwhile gets a :class:`DataError` naming the folder and the
+    holder's command, host and PID.
+
+    The lock is ``flock`` on ``folder/.mmtool.lock`` (:data:`LOCK_NAME`), which holds the
+    holder's ``{"command", "host", "pid", "since"}``: the kernel releases it when the process
+    ends however it ends (a crash or ``kill -9`` leaves no stuck lock, at most the file, which
+    the next command takes over), and the file is removed on release.  Re-entrant within a
+    process (a nested lock of the same folder is a no-op).  Where ``fcntl`` is missing (not
+    POSIX) there is no lock.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder (it must exist, unless ``create``).
+    command : str
+        What holds it, for the other process's message (e.g. ``"mmtool run"``).
+    create : bool
+        Create a missing folder (and its parents) first.  A path that is a file is left alone,
+        without a lock, for the caller's own error.
+    """
+
+    _held: dict[str, int] = {}  # real path -> nesting depth, in this process
+
+    def __init__(self, folder: str | os.PathLike, command: str = "mmtool", *, create: bool = False):
+        self.folder, self.command, self.fd, self.key, self.create = Path(folder), command, None, "", create
+
+    def __enter__(self) -> "folder_lock":
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return self
+        if self.create and not self.folder.exists():
+            try:
+                self.folder.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise DataError(f"{self.folder}: cannot create the folder ({e.strerror or e}); choose a "
+                                f"writable output folder") from None
+        if not self.folder.is_dir():
+            return self
+        self.key = os.path.realpath(self.folder)
+        if self._held.get(self.key):
+            self._held[self.key] += 1
+            return self
+        path = os.path.join(self.key, LOCK_NAME)
+        for _ in range(20):  # the holder may remove the file between our open and our flock
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+            except OSError as e:
+                raise DataError(f"{self.folder}: cannot create the lock file {LOCK_NAME} ({e.strerror or e}); "
+                                f"choose a writable output folder") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = self._holder(fd)
+                os.close(fd)
+                raise DataError(f"{self.folder}: another mmtool process is writing into this folder ({holder}); "
+                                f"wait for it to end or choose another output folder") from None
+            try:
+                same = os.stat(path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # we locked a file its holder had just removed: take the new one
+        else:  # pragma: no cover - 20 holders in a row
+            raise DataError(f"{self.folder}: the lock file {LOCK_NAME} keeps changing; another mmtool process "
+                            f"is writing into this folder")
+        import datetime
+        import socket
+
+        info = {"command": self.command, "host": socket.gethostname(), "pid": os.getpid(),
+                "since": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")}
+        os.ftruncate(fd, 0)
+        os.write(fd, (json.dumps(info) + "\n").encode())
+        from .processes import parent_only
+
+        parent_only(fd)  # a forked worker must not keep the lock after this process ends
+        self.fd = fd
+        self._held[self.key] = 1
+        return self
+
+    @staticmethod
+    def _holder(fd: int) -> str:
+        import time
+
+        for _ in range(10):  # the holder writes its line right after taking the lock
+            try:
+                os.lseek(fd, 0, 0)
+                info = json.loads(os.read(fd, 4096).decode() or "null")
+            except (OSError, ValueError):
+                info = None
+            if isinstance(info, dict):
+                return (f"{info.get('command', 'mmtool')} on host {info.get('host', '?')}, PID {info.get('pid', '?')}, "
+                        f"since {info.get('since', '?')}")
+            time.sleep(0.02)
+        return "host and PID not known yet"
+
+    def __exit__(self, *exc) -> bool:
+        if not self.key:
+            return False
+        self._held[self.key] -= 1
+        if self._held[self.key] or self.fd is None:
+            return False
+        del self._held[self.key]
+        try:  # removed while still locked: a process that opened it meanwhile retries (__enter__)
+            os.unlink(os.path.join(self.key, LOCK_NAME))
+        except OSError:
+            pass
+        from .processes import parent_only
+
+        parent_only(self.fd, keep=False)
+        os.close(self.fd)
+        self.fd = None
+        return False
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:

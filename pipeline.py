@@ -198,19 +198,15 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     ------
     OptionError
         Bad options.
+    DataError
+        Another process is writing into ``out_dir`` (:func:`mmtool.io.folder_lock`: the message
+        names its host and PID).
     PlantError, DataError, ...
         From the stages (the manifest, a recording, the tuner...).
     """
-    from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
-                           write_experiments, write_identify_results, write_tune)
-    from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.assembly import TASKS
-    from .emulator.experiments.comparison import comparison_table
-    from .emulator.experiments.runner import EXPERIMENTS, run_experiments
-    from .io import atomic_write_text
-    from .reports.pdf import PagesAhead, build_report
-    from .sysid.manifest import identify_manifest
-    from .tuning.tune import tune
+    from .emulator.experiments.runner import EXPERIMENTS
+    from .io import folder_lock
 
     if lf_method not in ("manual", "hinf"):
         raise OptionError(f"--lf-method: must be manual or hinf, got {lf_method!r}")
@@ -233,6 +229,27 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     if out.exists() and not out.is_dir():
         raise OptionError(f"--out {out}: exists and is not a folder; choose a folder (it gets {', '.join(OUTPUT_FILES)})")
     out.mkdir(exist_ok=True)
+    with folder_lock(out, "mmtool run"):  # a second run into the folder meanwhile is refused
+        return _run_stages(manifest, out, kinds, quick=quick, jobs=jobs, axis=axis, seed=seed, lf_method=lf_method,
+                           experiments=experiments, runs=runs, starts=starts, robot_period=robot_period,
+                           robot_delay=robot_delay, progress=progress)
+
+
+def _run_stages(manifest, out: Path, kinds: tuple[str, ...], *, quick: bool, jobs: int, axis: str, seed: int,
+                lf_method: str, experiments, runs: int | None, starts: int | None, robot_period: float | None,
+                robot_delay: float | None, progress: Progress | None) -> RunResult:
+    """The stages of :func:`run_pipeline` (its options checked) in the locked folder ``out``."""
+    from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
+                           write_experiments, write_identify_results, write_tune)
+    from .emulator.experiments.common import DEFAULT_CONFIG
+    from .emulator.experiments.assembly import TASKS
+    from .emulator.experiments.comparison import comparison_table
+    from .emulator.experiments.runner import EXPERIMENTS, run_experiments
+    from .io import atomic_write_text
+    from .reports.pdf import PagesAhead, build_report
+    from .sysid.manifest import identify_manifest
+    from .tuning.tune import tune
+
     files: dict[str, str] = {}
     seconds: dict[str, float] = {}
     notes: list[str] = []

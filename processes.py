@@ -29,7 +29,7 @@ import threading
 from typing import Any
 
 __all__ = ["EXIT_GRACE_S", "install_interrupt_handlers", "interrupt_reported", "command_finished", "exit_interrupted", "worker_init",
-           "signals_held", "process_pool", "stop_pool"]
+           "signals_held", "parent_only", "process_pool", "stop_pool"]
 
 #: Seconds after the first SIGINT/SIGTERM within which the process has ended: past them (or on a
 #: second signal) the workers are killed and the process exits 130 at once.
@@ -160,12 +160,43 @@ class signals_held:
         return False
 
 
+#: File descriptors a forked worker closes first (:func:`parent_only`): the output folders' locks
+#: (:class:`mmtool.io.folder_lock`), which must end with the process that took them.
+_PARENT_ONLY_FDS: set[int] = set()
+
+
+def parent_only(fd: int, keep: bool = True) -> None:
+    """``fd`` is closed in every worker forked from now on (``keep=False``: no longer)."""
+    (_PARENT_ONLY_FDS.add if keep else _PARENT_ONLY_FDS.discard)(fd)
+
+
+def _die_with_parent() -> None:
+    """Linux: this process gets SIGTERM when its parent ends, however it ends (``kill -9``
+    included), so that no worker outlives the command (prctl ``PR_SET_PDEATHSIG``)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except Exception:  # noqa: BLE001 - best effort: the parent still stops its workers
+        pass
+
+
 def worker_init() -> None:
     """Start-up of a worker process: SIGINT ignored (the parent, which gets Ctrl-C too, stops the
-    workers), SIGTERM kills it at once; then the signals held back by the fork
-    (:class:`signals_held`) are unblocked."""
+    workers), SIGTERM kills it at once, and so does the end of the parent; the parent's folder
+    locks closed here; then the signals held back by the fork (:class:`signals_held`) are
+    unblocked."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
+    for fd in list(_PARENT_ONLY_FDS):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _PARENT_ONLY_FDS.clear()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
 
