@@ -63,6 +63,7 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
+            _check_ranges(kwargs)
             return func(*args, **kwargs)
         except typer.Exit:
             raise
@@ -87,6 +88,44 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(EXIT_INTERNAL) from None
 
     return wrapper
+
+
+def warning_line(message: str) -> None:
+    """Print one warning line on stderr (every warning goes there, never to stdout)."""
+    typer.echo(f"mmtool: warning: {message}", err=True)
+
+
+def _check_ranges(kwargs: dict[str, Any]) -> None:
+    """Every numeric option of the running command against its plausible range
+    (:data:`mmtool.limits.OPTIONS`, docs/errors.md): refused -> :class:`OptionError`, else a warning."""
+    try:  # typer's own (vendored) click, else the click it depends on
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover - typer versions that use click itself
+        from click import get_current_context
+
+    from .limits import check_option
+
+    ctx = get_current_context(silent=True)
+    if ctx is None:
+        return
+    command = ctx.command_path.split()[-1]
+    if ctx.parent is not None and ctx.parent.command_path.split()[-1] == "identify":
+        command = "identify"
+    for p in ctx.command.params:
+        if p.name in kwargs and getattr(p, "opts", None) and any(o.startswith("--") for o in p.opts):
+            flag = max((o for o in p.opts if o.startswith("--")), key=len)
+            w = check_option(command, flag, kwargs[p.name])
+            if w:
+                warning_line(w)
+
+
+def _plant_warnings(plant: Any, source: Any) -> Any:
+    """``plant`` (from ``source``), its implausible values warned about on stderr (limits.py)."""
+    from .limits import check_plant
+
+    for w in check_plant(plant, str(source)):
+        warning_line(w)
+    return plant
 
 
 @contextmanager
@@ -588,7 +627,7 @@ def emulate_identification_cmd(
     from .errors import OptionError
     from .emulator.recordings import RecordingPlan, make_identification_recordings
 
-    p = load_plant(plant)
+    p = _plant_warnings(load_plant(plant), plant)
     ax = None
     if axes is not None:
         ax = tuple(a.strip() for a in axes.split(",") if a.strip())
@@ -700,7 +739,7 @@ def tune_cmd(
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
     _check_mat(mat_out)
-    plant = load_plant(plant_file)
+    plant = _plant_warnings(load_plant(plant_file), plant_file)
     overridden = robot_period is not None or robot_delay is not None
     plant = _robot_override(plant, robot_period, robot_delay)
     axes = list(plant.axes) if axis == "all" else [axis]
@@ -908,7 +947,7 @@ def experiment_cmd(
     kinds = EXPERIMENTS if kind == "all" else (kind,)
     config = replace(DEFAULT_CONFIG,
                      macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max)
-    plant = _robot_override(load_plant(plant_file), robot_period, robot_delay)
+    plant = _robot_override(_plant_warnings(load_plant(plant_file), plant_file), robot_period, robot_delay)
     if axis not in plant.axes:
         raise OptionError(f"--axis {axis!r}: not in {plant_file} (have: {', '.join(plant.axes)})")
     plants = {a: plant.axis(a) for a in plant.axes}

@@ -104,15 +104,20 @@ def load_plant(path: str | os.PathLike) -> Plant:
     DataError
         Missing, empty or malformed file.
     PlantError
-        An incomplete or unphysical plant (the message names the key).
+        An incomplete or unphysical plant, or a value refused by the plausible ranges
+        (:data:`mmtool.limits.PLANT`, docs/errors.md); the message names the key.
     """
+    from .limits import check_plant
+
     d = read_json(path, "plant JSON")
     try:
-        return Plant.from_dict(d, source=str(path))
+        plant = Plant.from_dict(d, source=str(path))
     except PlantError:
         raise
     except (TypeError, ValueError) as e:  # pragma: no cover - defensive
         raise PlantError(f"{path}: {e}") from None
+    check_plant(plant, str(path))  # a value outside the plausible ranges that no design can mean (limits.py)
+    return plant
 
 
 def save_plant(path: str | os.PathLike, plant: Plant) -> Path:
