@@ -90,8 +90,8 @@ _STARTS = Limit(1, 10_000, "-", "multistart size; each start costs one local sol
                 "paper's optima)", warn_hi=200)
 _MARGIN = Limit(-1e4, 0.0, "1/s", "a closed-loop spectral abscissa below 0 (stable); faster than -1e4 1/s is "
                 "beyond the 1 kHz controller's reach", hi_open=True, warn_lo=-100.0)
-_SAMPLE_RATE = Limit(0.0, 1e6, "Hz", "data loggers and real-time targets sample at 100 Hz-100 kHz",
-                     lo_open=True, warn_lo=100.0, warn_hi=1e5)
+_SAMPLE_RATE = Limit(0.0, 1e6, "Hz", "data loggers and real-time targets sample at 10 Hz-100 kHz (a force "
+                     "loop at 1 kHz)", lo_open=True, warn_lo=10.0, warn_hi=1e5)
 _K_ENV = Limit(0.0, 1e10, "N/m", "0 is free air; contact stiffnesses lie between foam (1e2 N/m) and steel on "
                "steel (1e8-1e9 N/m): stiffer, 1 N compresses it by less than 1e-10 m, below any position "
                "sensor, and the contact's poles leave every band the controller sees", warn_hi=1e9)
@@ -100,7 +100,7 @@ _K_ENV = Limit(0.0, 1e10, "N/m", "0 is free air; contact stiffnesses lie between
 OPTIONS: dict[str, Limit] = {
     "--robot-period": _ROBOT_PERIOD,
     "--robot-delay": _ROBOT_DELAY,
-    "--min-delay-margin": Limit(0.0, 1.0, "s", "a delay margin of the sampled loop: one robot period (ms) is "
+    "--min-delay-margin": Limit(0.0, 10.0, "s", "a delay margin of the sampled loop: one robot period (ms) is "
                                 "the default; seconds leave no bandwidth", warn_hi=0.1),
     "--abscissa": _MARGIN,
     "--abscissa-max": _MARGIN,

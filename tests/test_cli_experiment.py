@@ -82,8 +82,8 @@ def test_gear_and_board_commands_and_friction_option(files, tmp_path):
                    if x["experiment"] == kind and x["metric"] == "t_total_best")
         assert row["paper"]["unified"] in (63.5, 26.7)
     res = _run("peg-in-hole", files / "plant.json", files / "rb_all.json", "--json", out, "--friction", "-0.2", "-q")
-    assert res.exit_code == 1
-    assert "friction coefficient mu = -0.2: must be a finite number >= 0" in res.stderr
+    assert res.exit_code == 2  # an option error (issue 23 item 6: it was exit 1, not naming the option first)
+    assert res.stderr.startswith("mmtool: error: --friction -0.2: outside [0, 2]")
     assert len(res.stderr.strip().splitlines()) == 1
 
 
@@ -119,8 +119,8 @@ def test_gains_file_errors_are_one_line(files, tmp_path, content, code, match):
     (["collision", "--runs", "0"], "--runs 0"),
     (["collision", "--axis", "q"], "--axis 'q'"),
     (["collision", "--seed", "-1"], "--seed -1"),
-    (["collision", "--robot-delay", "-0.0005"], "--robot-delay -0.0005: must be a finite time >= 0 s"),
-    (["collision", "--macro-v-max", "0"], "macro_v_max: must be > 0 m/s"),
+    (["collision", "--robot-delay", "-0.0005"], "--robot-delay -0.0005: outside [0, 1] s"),
+    (["collision", "--macro-v-max", "0"], "--macro-v-max 0: outside (0, 10] m/s"),
 ], ids=["kind", "runs", "axis", "seed", "robot-delay", "macro-v-max"])
 def test_option_errors(files, tmp_path, args, match):
     kind, rest = args[0], args[1:]

@@ -63,8 +63,8 @@ def test_compleib_ac2(shared_benchmarks, tmp_path):
      r"problem 'T1': missing matrices \['C'\]"),
     ({"problems": {"T1": dict(TINY["problems"]["T1"], B=[[1.0, 2.0], [3.0, 4.0]])}}, ["--problem", "T1"], 1,
      r"problem 'T1': B has shape \(2, 2\), expected \(1, 2\)"),
-    (TINY, ["--problem", "T1", "--starts", "0"], 2, r"--starts=0: need at least 1 start"),
-    (TINY, ["--problem", "T1", "--abscissa-max", "0.5"], 2, r"--abscissa-max=0.5: the stability margin must be negative"),
+    (TINY, ["--problem", "T1", "--starts", "0"], 2, r"error: --starts 0: outside \[1, 10000\]"),
+    (TINY, ["--problem", "T1", "--abscissa-max", "0.5"], 2, r"error: --abscissa-max 0.5: outside \[-10000, 0\) 1/s.*below 0 \(stable\)"),
 ], ids=["unknown-problem", "malformed-json", "no-problems", "missing-matrix", "bad-shape", "bad-starts",
         "bad-margin"])
 def test_errors(tmp_path, content, args, code, pattern):

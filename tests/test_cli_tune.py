@@ -64,10 +64,10 @@ def test_tune_manual_lf_all_axes(plant_file, tmp_path):
     (["--arch", "lf", "--method", "fast"], 2, r"--method: must be one of hinf, manual, got 'fast'"),
     (["--arch", "rb", "--scaling", "C"], 2, r"--scaling: must be A or B, got 'C'"),
     (["--arch", "rb", "--scaling", "A"], 3, r"K_hf,F = 10 is infeasible.*use K_hf,F < 1"),
-    (["--arch", "rb", "--abscissa", "0.2"], 2, r"--abscissa: the stability margin must be a negative number"),
-    (["--arch", "rb", "--export-rate", "-3"], 2, r"--export-rate: must be a sample rate > 0 Hz"),
+    (["--arch", "rb", "--abscissa", "0.2"], 2, r"error: --abscissa 0.2: outside \[-10000, 0\) 1/s.*below 0 \(stable\)"),
+    (["--arch", "rb", "--export-rate", "-3"], 2, r"--export-rate -3: outside \(0, 1e\+06\] Hz"),
     (["--arch", "rb", "--axis", "w"], 1, r"axis 'w' not in the plant \(have: x, y, z\)"),
-    (["--arch", "rb", "--robust", "--tol", "2"], 2, r"--tol: must lie in \(0, 1\)"),
+    (["--arch", "rb", "--robust", "--tol", "2"], 2, r"--tol 2: outside \(0, 1\)"),
     (["--arch", "unified", "--wco-x", "0.5"], 3, r"fixed w_co,x = 0.5 Hz puts the pole of W_x"),
 ], ids=["arch", "manual-unified", "method", "scaling", "scalingA-infeasible", "abscissa", "export-rate",
         "axis", "tol", "wco-x"])

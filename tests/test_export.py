@@ -114,7 +114,7 @@ def test_export_mat_round_trip_matches_the_json(tmp_path):
 @pytest.mark.parametrize("args, code, match", [
     (["--rate", "60"], 2, r"filter pole of block 'position_micro' at 39\.79 Hz lies at or above the Nyquist "
                           r"frequency 30 Hz"),
-    (["--rate", "0"], 2, r"--rate: must be a sample rate > 0 Hz"),
+    (["--rate", "0"], 2, r"--rate 0: outside \(0, 1e\+06\] Hz"),
     (["--rate", "1000", "--format", "xml"], 2, r"--format 'xml': unknown; use one of json, csv, mat, c"),
     (["--rate", "1000", "--axis", "q"], 2, r"--axis 'q': not in .*have: x"),
 ])

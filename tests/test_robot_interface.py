@@ -244,10 +244,10 @@ def plant_file(tmp_path_factory):
 
 
 @pytest.mark.parametrize("args, code, match", [
-    (["--robot-delay", "-0.001"], 2, r"--robot-delay -0.001: must be a finite time >= 0 s"),
-    (["--robot-period", "0"], 2, r"--robot-period 0: must be a finite time > 0 s"),
+    (["--robot-delay", "-0.001"], 2, r"--robot-delay -0.001: outside \[0, 1\] s"),
+    (["--robot-period", "0"], 2, r"--robot-period 0: outside \[0.0001, 1\] s"),
     (["--robot-period", "0.008", "--robot-delay", "0.0025"], 2, r"nearest value .* is 0.002 s"),
-    (["--min-delay-margin", "-1"], 2, r"--min-delay-margin -1: must be a delay >= 0 s"),
+    (["--min-delay-margin", "-1"], 2, r"--min-delay-margin -1: outside \[0, 10\] s"),
 ], ids=["negative-delay", "zero-period", "fractional-delay", "negative-margin"])
 def test_cli_bad_interface_options(plant_file, tmp_path, args, code, match):
     out = tmp_path / "t.json"
@@ -278,7 +278,9 @@ def test_cli_unmet_delay_margin_exits_3_and_writes_nothing(plant_file, tmp_path)
                             str(out), "-q"])
     assert r.exit_code == 3, r.output
     assert "the macro loop's delay margin" in r.output and "below the required 5e+03 ms" in r.output
-    assert len(r.output.strip().splitlines()) == 1 and not out.exists()
+    lines = r.output.strip().splitlines()  # the warning of the implausible option, then the error
+    assert lines[0].startswith("mmtool: warning: --min-delay-margin 5: outside the plausible range")
+    assert len(lines) == 2 and lines[1].startswith("mmtool: error: ") and not out.exists()
 
 
 def test_robust_margins_are_the_worst_variant_per_loop(ax):
