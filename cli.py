@@ -329,7 +329,7 @@ def _render_ident(result: Any, what: str, notes: list[str]) -> None:
     for n in notes:
         echo(f"  note: {n}")
     for w in result.warnings:
-        echo(f"  warning: {w}")
+        warning_line(f"{result.model} fit of {what}: {w}")
     if not result.converged:  # stdout may be redirected or ignored; a JSON pipeline must still see it
         typer.echo(f"mmtool: warning: {result.model} fit of {what} did not converge: {result.message}",
                    err=True)
@@ -457,8 +457,13 @@ def identify_lowpass2_cmd(
     exps, data, notes = _load_experiments(files, input=input, output=output, time=time, rate=rate,
                                           resample=resample)
     with progress_renderer() as cb:
-        res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
-                                offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
+        try:
+            res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
+                                    offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
+        except OptionError as e:  # the library names its keyword; the user typed the flag
+            if str(e).startswith("max_delay:"):
+                raise OptionError("--max-delay:" + str(e)[len("max_delay:"):]) from None
+            raise
     _render_ident(res, _what(files, f"input {input!r}, output {output!r}"), notes)
     _write_ident_json(json_out, res, data, notes, _frf_check(res, exps), mat_out)
 
@@ -539,7 +544,7 @@ def _render_manifest(res: Any) -> None:
     echo(f"  {len(res.results) - len(not_conv)} of {len(res.results)} fits converged"
          f" (iterations {min(iters)}-{max(iters)})")
     for w in res.warnings:
-        echo(f"  warning: {w}")
+        warning_line(f"{m.path}: {w}")
     for n in res.notes:
         echo(f"  note: {n}")
     worst = res.max_truth_error
@@ -832,7 +837,7 @@ def export_cmd(
         for b in c.blocks:
             echo(f"  {a} {b.name}: {b.input} -> {b.output}, order {len(b.a) - 1}")
     for w in ex.warnings:
-        echo(f"  warning: {w}")
+        warning_line(f"{tune_file}: {w}")
     echo("wrote " + " and ".join(str(f) for f in files))
     if mat_out is not None:
         echo(f"wrote {mat_out}")
@@ -935,7 +940,7 @@ def experiment_cmd(
     from .contract import load_plant, read_gains, write_experiments
     from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
-    from .errors import OptionError
+    from .errors import OptionError, PlantError
     from .io import atomic_write_text
 
     if kind not in _EXPERIMENT_KINDS:
@@ -948,8 +953,9 @@ def experiment_cmd(
     config = replace(DEFAULT_CONFIG,
                      macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max)
     plant = _robot_override(_plant_warnings(load_plant(plant_file), plant_file), robot_period, robot_delay)
-    if axis not in plant.axes:
-        raise OptionError(f"--axis {axis!r}: not in {plant_file} (have: {', '.join(plant.axes)})")
+    if axis not in plant.axes:  # the plant lacks it: a plant error (exit 1), as in tune
+        raise PlantError(f"{plant_file}: axis {axis!r} (--axis) not in the plant (have: {', '.join(plant.axes)}); "
+                         f"choose one of them or add the axis to the plant")
     plants = {a: plant.axis(a) for a in plant.axes}
     gains: dict[str, dict[str, dict[str, float]]] = {}
     for f in gains_files:

@@ -5,7 +5,7 @@ callers that do not know mmtool) and :class:`MMToolError`, and carries the exit
 status that ``mmtool`` returns for it.  Messages are one line that names the
 file, column or option, the rule that was broken, the offending value and the fix.
 
-Exit statuses (documented in the README):
+Exit statuses (the table in docs/errors.md, which tests/test_exit_codes.py walks against this module):
 
 ====  =====================================================================
 1     bad data: a file, column, value or plant description is unusable

@@ -257,12 +257,17 @@ def discretize(arch: str | Architecture, gains: Mapping[str, Any], rate_hz: floa
     Raises
     ------
     OptionError
-        Invalid gains or rate, or a real filter pole at or above the Nyquist frequency.
+        Invalid gains or rate, a real filter pole at or above the Nyquist frequency, or a
+        Nyquist frequency below ``bandwidth_hz``.
     """
     spec = get(arch)
     rate = _check_rate(rate_hz, source)
     h = 1.0 / rate
     nyq = rate / 2.0
+    if bandwidth_hz is not None and math.isfinite(bandwidth_hz) and bandwidth_hz > nyq:
+        raise OptionError(f"{source} {rate:g} Hz: its Nyquist frequency {nyq:g} Hz lies below the design's closed-loop "
+                          f"bandwidth {bandwidth_hz:.3g} Hz, which a controller sampled that slowly cannot reach; "
+                          f"use {source} >= {20 * bandwidth_hz:.3g} Hz (20 x the bandwidth)")
     warnings: list[str] = []
     blocks = []
     for bspec, (A, B, C, D) in spec.block_matrices(gains, source=gains_source):

@@ -117,16 +117,21 @@ def test_gains_file_errors_are_one_line(files, tmp_path, content, code, match):
 @pytest.mark.parametrize("args,match", [
     (["swing"], "experiment 'swing' unknown"),
     (["collision", "--runs", "0"], "--runs 0"),
-    (["collision", "--axis", "q"], "--axis 'q'"),
     (["collision", "--seed", "-1"], "--seed -1"),
     (["collision", "--robot-delay", "-0.0005"], "--robot-delay -0.0005: outside [0, 1] s"),
     (["collision", "--macro-v-max", "0"], "--macro-v-max 0: outside (0, 10] m/s"),
-], ids=["kind", "runs", "axis", "seed", "robot-delay", "macro-v-max"])
+], ids=["kind", "runs", "seed", "robot-delay", "macro-v-max"])
 def test_option_errors(files, tmp_path, args, match):
     kind, rest = args[0], args[1:]
     res = _run(kind, files / "plant.json", files / "rb.json", "--json", tmp_path / "o.json", *rest, "-q")
     assert res.exit_code == 2, res.output
     assert match in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_an_axis_the_plant_lacks_is_a_plant_error(files, tmp_path):
+    res = _run("collision", files / "plant.json", files / "rb.json", "--json", tmp_path / "o.json", "--axis", "q", "-q")
+    assert res.exit_code == 1, res.output  # as in tune: the plant lacks it (issue 23 item 6)
+    assert "axis 'q' (--axis) not in the plant" in res.stderr and len(res.stderr.strip().splitlines()) == 1
 
 
 def test_unrepresentable_robot_delay_names_the_nearest_value(files, tmp_path):

@@ -119,7 +119,7 @@ def _fit_reduced(exp, orders, *, fit_tol: float):
         fits.append((f, fp, ok))
     good = [i for i, (_, _, ok) in enumerate(fits) if ok]
     if not good:
-        raise DataError(f"{exp.name}: no reduced-order model ({', '.join(f'{n}/{m}' for n, m in orders)}) "
+        raise ConvergenceError(f"{exp.name}: no reduced-order model ({', '.join(f'{n}/{m}' for n, m in orders)}) "
                         f"converged to a stable fit with DC gain near 1; check the loop (is it stable?)")
     best = max(fits[i][1] for i in good)
     i = next(i for i in good if fits[i][1] >= best - fit_tol)
