@@ -156,8 +156,31 @@ def identify_fit_document(result: Any, *, data: Sequence[Mapping[str, Any]], not
     return d
 
 
-def read_identify_fit(path: str | os.PathLike) -> dict[str, Any]:
-    """Read the JSON of one identify fit (:func:`write_identify_fit`); checks ``model`` and ``params``."""
+class IdentifyFitDocument(dict):
+    """The JSON document of one identify fit as read back (:func:`read_identify_fit`): a ``dict``
+    of its keys (section 4.2 of ``docs/contract.md``) that also converts, like the fit it was
+    written from (:meth:`mmtool.sysid.ident_result.IdentResult.to_control`)."""
+
+    def to_control(self, *, input: str = "u", output: str = "y"):
+        """The identified model (``num`` / ``den``, SI units) as a :class:`control.TransferFunction`
+        with named signals.  A fitted input delay (``params.delay_s``) is not part of it; a
+        stiffness fit gives its static gain ``k_env`` [N/m]."""
+        import control
+
+        if "num" in self and "den" in self:
+            num, den = self["num"], self["den"]
+        elif self.get("model") == "stiffness" and "k_env" in self["params"]:
+            num, den = [float(self["params"]["k_env"])], [1.0]
+        else:
+            raise DataError("identify fit: no 'num'/'den' to convert (written by an mmtool before they were "
+                            "added); rerun mmtool identify ... --json")
+        return control.tf([float(v) for v in num], [float(v) for v in den], inputs=[input], outputs=[output])
+
+
+def read_identify_fit(path: str | os.PathLike) -> IdentifyFitDocument:
+    """Read the JSON of one identify fit (:func:`write_identify_fit`); checks ``model`` and ``params``.
+
+    Returns a dict of the document's keys with :meth:`~IdentifyFitDocument.to_control`."""
     src = str(path)
     fix = "give the file of mmtool identify lowpass2|flexure|stiffness --json"
     d = _object(read_json(path, "identify JSON"), src, "one identify fit", fix)
@@ -167,7 +190,7 @@ def read_identify_fit(path: str | os.PathLike) -> dict[str, Any]:
     if not isinstance(d["params"], Mapping):
         raise DataError(f"{src}: key 'params' must be an object of parameter -> value; {fix}")
     _check_tf_keys(d, f"{src}: ", fix)
-    return dict(d)
+    return IdentifyFitDocument(d)
 
 
 def _check_tf_keys(d: Mapping[str, Any], pre: str, fix: str) -> None:

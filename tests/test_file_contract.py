@@ -124,6 +124,20 @@ def test_identify_files(made):
     assert Plant.from_dict(ident["plant"]).to_dict() == load_plant(made["plant"]).to_dict()
 
 
+def test_a_fit_read_back_converts_like_the_fit(made):
+    """README: identified fits convert with .to_control(), also when read back from their JSON."""
+    import numpy as np
+
+    for model, (inp, out) in (("lowpass2", ("u", "v")), ("flexure", ("xa", "xp")), ("stiffness", ("x", "F"))):
+        d = read_identify_fit(made[f"fit_{model}"])
+        G = d.to_control(input=inp, output=out)
+        assert G.input_labels == [inp] and G.output_labels == [out]
+        num, den = np.asarray(d["num"], float), np.asarray(d["den"], float)
+        assert np.isclose(G.dcgain(), num[-1] / den[-1], rtol=1e-12)
+        if model == "lowpass2":
+            assert np.isclose(G.dcgain(), d["params"]["K"], rtol=1e-9)
+
+
 # --------------------------------------------------------------------------- tune and gains
 
 def test_tune_files_one_axis_all_axes_and_infinite_damper(made):
