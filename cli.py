@@ -388,7 +388,8 @@ def _write_ident_json(json_out: Optional[Path], result: Any, data: list[dict], n
     from .io import write_json
 
     doc = identify_fit_document(result, data=data, notes=notes, frf_check=frf_check)
-    _check_mat(mat_out)
+    for o in (json_out, mat_out):  # every output writable before the first is written
+        _check_mat(o)
     with _lock_outputs("mmtool identify", json_out, mat_out):
         if json_out is not None:
             write_json(json_out, doc)
@@ -578,7 +579,8 @@ def identify_manifest_cmd(
 
     Failed expect checks are listed and give exit status 1 (outputs still written); see --ignore-expect.
     """
-    _check_mat(mat_out)
+    for o in (json_out, report_json, mat_out):  # every output writable before the computation
+        _check_mat(o)
     with _lock_outputs("mmtool identify", json_out, report_json, mat_out):
         _identify_manifest_locked(manifest, json_out, jobs, report_json, ignore_expect, mat_out, quiet)
 
@@ -743,7 +745,8 @@ def tune_cmd(
         raise OptionError(f"--jobs: give a number of worker processes >= 1, or 0 for one per CPU; got {jobs}")
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
-    _check_mat(mat_out)
+    for o in (json_out, mat_out):  # every output writable before the computation
+        _check_mat(o)
     plant = _plant_warnings(load_plant(plant_file), plant_file)
     overridden = robot_period is not None or robot_delay is not None
     plant = _robot_override(plant, robot_period, robot_delay)
@@ -825,7 +828,8 @@ def export_cmd(
     elif fmt not in FORMATS:
         raise OptionError(f"--format {fmt!r}: unknown; use one of {', '.join(FORMATS)}")
     ex = export_controller(tune_file, rate, axis=axis)
-    _check_mat(mat_out)  # an unwritable --mat must not leave the main output written
+    for o in (out, mat_out):  # an unwritable --mat must not leave the main output written
+        _check_mat(o)
     lock = _lock_outputs("mmtool export", out, out if fmt == "c" else None, mat_out)  # c: PATH.h and PATH.c
     with lock:
         files = write_export(ex, out, fmt)
@@ -950,6 +954,10 @@ def experiment_cmd(
     if seed < 0:
         raise OptionError(f"--seed {seed}: must be >= 0")
     kinds = EXPERIMENTS if kind == "all" else (kind,)
+    if csv_out is None and kind == "all":
+        csv_out = json_out.with_suffix(".csv")
+    for o in (json_out, csv_out):  # both writable before either is written (and before the runs)
+        _check_mat(o)
     config = replace(DEFAULT_CONFIG,
                      macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max)
     plant = _robot_override(_plant_warnings(load_plant(plant_file), plant_file), robot_period, robot_delay)
@@ -967,8 +975,6 @@ def experiment_cmd(
         out = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
                               config=config, friction=friction, progress=progress)
     table = out["table"]
-    if csv_out is None and kind == "all":
-        csv_out = json_out.with_suffix(".csv")
     with _lock_outputs("mmtool experiment", json_out, csv_out):
         write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
                           config=config, gains_files=gains_files, results=out["results"], table=table)

@@ -224,3 +224,12 @@ def check_writable(path: str | os.PathLike) -> None:
         raise DataError(f"{path}: is a folder; give the output a file name")
     if not os.access(folder, os.W_OK):
         raise DataError(f"{path}: cannot write in {folder} (permission denied); choose a writable output folder")
+    import tempfile
+
+    try:  # what the atomic write will do first (root passes os.access where the file system refuses)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise DataError(f"{path}: cannot write in {folder} ({e.strerror or e}); choose a writable output "
+                        f"folder") from None
+    os.close(fd)
+    os.unlink(tmp)

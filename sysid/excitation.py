@@ -31,6 +31,9 @@ __all__ = ["Chirp", "chirp", "chirp_phase", "chirp_frequency_hz", "METHODS"]
 METHODS = ("linear", "logarithmic")
 
 
+#: Most samples a sweep may have (t and u: 800 MB in memory; identification sweeps have 1e4-1e6).
+MAX_SAMPLES = 50_000_000
+
 def _check_method(method: str) -> str:
     if method not in METHODS:
         raise OptionError(f"method (--method): unknown chirp method {method!r}; use one of "
@@ -213,6 +216,10 @@ def chirp(*, f0_hz: float, f1_hz: float, duration: float, rate_hz: float, amplit
     if T * fs < 10:
         raise OptionError(f"duration (--duration): a {T:g} s sweep at {fs:g} Hz has fewer than "
                           f"10 samples; lengthen it or raise --rate")
+    if n > MAX_SAMPLES:
+        raise OptionError(f"duration (--duration): {total:g} s at {fs:g} Hz are {n:.3g} samples, more than "
+                          f"{MAX_SAMPLES:.0e} ({8 * MAX_SAMPLES / 1e6:.0f} MB per column, a CSV of hours to write); "
+                          f"shorten --duration or --rest, or lower --rate")
     t = np.arange(n, dtype=float) / fs
     tau = t - rb
     inside = (tau >= 0.0) & (tau <= T)
