@@ -49,13 +49,16 @@ def test_held_manipulators_drop_their_states():
     assert physical_plant(AX, macro=False).states == ("v_a", "a_a", "xa", "xp", "vp")
 
 
-def test_contact_needs_k_env():
+def test_free_air_plant_has_no_force_and_nothing_reads_the_robot_position():
     from dataclasses import replace
 
     from mmtool.models import Environment
 
-    with pytest.raises(PlantError, match=r"k_env = 0 N/m: the in-contact plant needs k_env > 0"):
-        physical_plant(replace(AX, env=Environment(0.0)))
+    pp = physical_plant(replace(AX, env=Environment(0.0)))
+    iF, ixM = 0, pp.states.index("x_M")
+    assert not pp.C[iF].any() and not pp.D[iF].any()        # F = k_env (x_M + xp) = 0
+    assert not pp.A[:, ixM].any()                            # x_M is read by no state ...
+    assert not pp.C[[0, 1, 2, 3], ixM].any()                 # ... and by no measured signal
 
 
 @pytest.mark.parametrize("arch", ARCHS)

@@ -163,8 +163,14 @@ def test_margins_agree_with_python_control(ax, arch, gains, period, delay, comma
                                np.asarray(L(np.exp(1j * w * 1e-3))).ravel(), rtol=1e-6, atol=1e-9)
     if m.stable:
         assert m.loops[name].delay_s == pytest.approx(_delay_margin(L), rel=1e-3)
-        alpha, _, _ = control.disk_margins(L, 2 * math.pi * np.logspace(-1, math.log10(499.5), 300))
-        assert m.loops[name].disk_alpha == pytest.approx(float(alpha), rel=1e-6)
+        # the reported disk margin is the certified minimum over the whole band: never above what
+        # python-control finds on a grid, and within 1e-4 of it on a dense one
+        dense = 2 * math.pi * np.logspace(-5, math.log10(499.9999), 200_000)
+        alpha, _, _ = control.disk_margins(L, dense)
+        coarse, _, _ = control.disk_margins(L, 2 * math.pi * np.logspace(-1, math.log10(499.5), 300))
+        assert m.loops[name].disk_alpha <= float(alpha) * (1 + 1e-12)
+        assert m.loops[name].disk_alpha <= float(coarse) * (1 + 1e-12)
+        assert m.loops[name].disk_alpha == pytest.approx(float(alpha), rel=1e-4)
     assert ("micro" in m.loops) == (arch != "rb")
 
 

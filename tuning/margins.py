@@ -71,6 +71,8 @@ class LoopMargins:
         Every gain crossover below the Nyquist frequency [Hz].
     f_hz, re, im : ndarray
         The loop's frequency response ``L(e^{j w T_c})`` (the report's Nyquist figure).
+    disk_hz : float or None
+        Frequency of the disk margin's minimum [Hz] (:func:`disk_alpha`).
     """
 
     gain_db: float
@@ -85,13 +87,14 @@ class LoopMargins:
     f_hz: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
     re: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
     im: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0))
+    disk_hz: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """``{"gain_db", "phase_deg", "delay_s", "disk_alpha", ...}`` (no curves)."""
         return {"gain_db": self.gain_db, "phase_deg": self.phase_deg, "delay_s": self.delay_s,
                 "disk_alpha": self.disk_alpha, "disk_gain_db": self.disk_gain_db,
-                "disk_phase_deg": self.disk_phase_deg, "crossover_hz": self.crossover_hz,
-                "phase_crossover_hz": self.phase_crossover_hz}
+                "disk_phase_deg": self.disk_phase_deg, "disk_hz": self.disk_hz,
+                "crossover_hz": self.crossover_hz, "phase_crossover_hz": self.phase_crossover_hz}
 
     def curve(self, digits: int = 6) -> dict[str, list[float]]:
         r = lambda a: [float(f"{v:.{digits}g}") for v in np.asarray(a, float)]  # noqa: E731
@@ -115,6 +118,9 @@ class Margins:
         The interface the loop was built with.
     label : str or None
         The plant variant of the worst margin (robust tuning).
+    rigid_modes : tuple of str
+        Plant states whose pole stays at ``z = 1`` whatever the gains (free air), taken out of
+        the loop before ``stable`` and ``spectral_radius`` (:mod:`mmtool.tuning.contact`).
     """
 
     loops: dict[str, LoopMargins]
@@ -122,6 +128,7 @@ class Margins:
     spectral_radius: float
     interface: SampledInterface
     label: str | None = None
+    rigid_modes: tuple[str, ...] = ()
 
     @property
     def delay_s(self) -> float:
@@ -154,7 +161,9 @@ class SampledLoop:
     """The open loop at the plant's command inputs, sampled at ``T_c``.
 
     ``G = (A, B, C)``: command in (plant side) -> command out (controller side), ``D = 0``;
-    the loop closes with ``in = out``.
+    the loop closes with ``in = out``.  ``rigid`` names the plant states taken out of it: pure
+    integrators outside every feedback path, whose poles stay at ``z = 1`` whatever the gains
+    (free air; :func:`mmtool.tuning.contact.rigid_states`).
     """
 
     A: np.ndarray
@@ -162,6 +171,7 @@ class SampledLoop:
     C: np.ndarray
     dt: float
     commands: tuple[str, ...]
+    rigid: tuple[str, ...] = ()
 
     def closed_loop_poles(self) -> np.ndarray:
         return np.linalg.eigvals(self.A + self.B @ self.C)
@@ -196,6 +206,8 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     interface : SampledInterface
         Controller period and robot interface.
     """
+    from .contact import rigid_states
+
     spec = get(arch)
     T = interface.controller_period
     pp = physical_plant(axis, micro=spec.uses_micro)
@@ -204,7 +216,13 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     Cy, Dy = pp.signal_rows(spec.measurements)
     if np.any(Dy[:, cols]):
         raise AssertionError("measurements with direct feedthrough of a command")
-    Ap, Bp = zoh(pp.A, pp.B[:, cols], T)
+    Ak, Bk, Ck, Dk = spec.matrices(gains)
+    Ac, Bc = pp.A, pp.B[:, cols]
+    rigid = rigid_states(Ac, Bc, Cy, None, (Ak, Bk, Ck, Dk), pp.states) if axis.k_env == 0 else ()
+    if rigid:
+        keep = [i for i, n in enumerate(pp.states) if n not in rigid]
+        Ac, Bc, Cy = Ac[np.ix_(keep, keep)], Bc[keep], Cy[:, keep]
+    Ap, Bp = zoh(Ac, Bc, T)
     npl, nu = Ap.shape[0], len(cmds)
     # the macro command's latency and hold: a shift register of the last L commands
     L = interface.delay_samples + interface.hold_samples - 1 if "u_M" in cmds else 0
@@ -228,7 +246,6 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     else:
         B[:npl] = Bp
     Cyp = np.hstack([Cy, np.zeros((Cy.shape[0], L))])
-    Ak, Bk, Ck, Dk = spec.matrices(gains)
     nk = Ak.shape[0]
     if nk:
         Akd, Bkd, Ckd, Dkd = tustin(Ak, Bk, Ck, Dk, T)
@@ -237,7 +254,7 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     G_A = np.block([[A, np.zeros((nx, nk))], [Bkd @ Cyp, Akd]])
     G_B = np.vstack([B, np.zeros((nk, nu))])
     G_C = np.hstack([Dkd @ Cyp, Ckd])
-    return SampledLoop(A=G_A, B=G_B, C=G_C, dt=T, commands=cmds)
+    return SampledLoop(A=G_A, B=G_B, C=G_C, dt=T, commands=cmds, rigid=tuple(rigid))
 
 
 #: Dense grid on which the crossovers are located: ``MARGIN_N_FREQ`` log-spaced points
@@ -263,8 +280,10 @@ def _roots(fun, w: np.ndarray, v: np.ndarray, ok=None) -> np.ndarray:
                      for k in idx])
 
 
-def _one_loop(L: tuple[np.ndarray, ...], T: float, n_freq: int, *, disk: bool = True) -> LoopMargins:
-    """Margins of the loop ``L = (A, B, C, D)`` (discrete, period ``T`` [s])."""
+def _one_loop(L: tuple[np.ndarray, ...], T: float, n_freq: int, *, disk: bool = True,
+              stable: bool = True) -> LoopMargins:
+    """Margins of the loop ``L = (A, B, C, D)`` (discrete, period ``T`` [s]); ``stable`` says
+    whether the closed loop is (an unstable one has no disk margin: 0)."""
     from ..lti.freqresp import StateSpaceResponse
 
     resp = StateSpaceResponse(*L)
@@ -281,8 +300,13 @@ def _one_loop(L: tuple[np.ndarray, ...], T: float, n_freq: int, *, disk: bool = 
     w_all = margin_grid(T)
     H_all = H_at(w_all)
     # gain crossovers |L| = 1 and phase crossovers (L on the negative real axis), located on the
-    # dense grid and refined on the exact response
-    wgc = _roots(lambda x: math.log(abs(H1(x))), w_all, np.log(np.abs(H_all)))
+    # dense grid and refined on the exact response (a loop that is identically zero -- nothing
+    # fed back, as in free air -- has neither)
+    if np.any(H_all != 0):
+        with np.errstate(divide="ignore"):
+            wgc = _roots(lambda x: math.log(abs(H1(x))), w_all, np.log(np.abs(H_all)))
+    else:
+        wgc = np.zeros(0)
     wpc = _roots(lambda x: H1(x).imag, w_all, H_all.imag, ok=H_all.real < 0)
     if wpc.size:
         wpc = wpc[H_at(wpc).real < 0]
@@ -309,11 +333,92 @@ def _one_loop(L: tuple[np.ndarray, ...], T: float, n_freq: int, *, disk: bool = 
                            phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)))
     w = 2 * math.pi * np.logspace(-1.0, math.log10(0.5 / T * 0.999), n_freq)
     H = H_at(w)
-    alpha, dgm, dpm = disk_margins(H)
+    if stable:
+        alpha, f_disk = disk_alpha(L, T, w_all, H_all, H1)
+        dgm, dpm = disk_gain_phase(alpha)
+    else:
+        alpha, dgm, dpm, f_disk = 0.0, 0.0, 0.0, None
     return LoopMargins(gain_db=g_db, phase_deg=pm_min, delay_s=delay, disk_alpha=float(alpha),
                        disk_gain_db=float(dgm), disk_phase_deg=float(dpm), crossover_hz=f_gc,
                        phase_crossover_hz=f_pc, crossovers_hz=tuple(wgc / (2 * math.pi)),
-                       f_hz=w / (2 * math.pi), re=H.real, im=H.imag)
+                       f_hz=w / (2 * math.pi), re=H.real, im=H.imag, disk_hz=f_disk)
+
+
+#: Relative accuracy of the certified disk margin: the reported alpha lies in
+#: ``[(1 - 4 DISK_TOL) alpha_true, alpha_true]``.
+DISK_TOL = 1e-8
+
+
+def disk_alpha(L: tuple[np.ndarray, ...], T: float, w_grid: np.ndarray, H_grid: np.ndarray,
+               H1) -> tuple[float, float | None]:
+    """Certified balanced disk margin ``alpha = 1 / max_w |S - 1/2|`` of a stable sampled loop over
+    the whole band ``[0, pi/T]``, and the frequency of its minimum [Hz].
+
+    The largest ``|S - 1/2|`` on the dense grid and at ``w = 0`` and the Nyquist frequency,
+    each local maximum refined by golden section, is a lower bound ``b`` of the peak; the
+    Bruinsma-Steinbuch iteration (:func:`~mmtool.tuning.hinfnorm.hinf_norm_bisection`) on the
+    bilinear (Cayley, ``z = (1 + s)/(1 - s)``, norm-preserving) image of ``S - 1/2`` raises it
+    to the peak wherever the grid missed one, and stops when the Hamiltonian at
+    ``(1 + 2 DISK_TOL) b`` has no imaginary eigenvalue: then ``max |S - 1/2| < (1 + 2 DISK_TOL)
+    b``, and ``1 / ((1 + 2 DISK_TOL) b)`` is returned -- never above the true minimum.
+
+    Parameters
+    ----------
+    L : tuple of ndarray
+        ``(A, B, C, D)`` of the negative-feedback loop transfer (discrete, ``D = 0``).
+    T : float
+        Sample period [s].
+    w_grid, H_grid : ndarray
+        The dense grid [rad/s] and ``L`` on it.
+    H1 : callable
+        ``L`` at one frequency [rad/s].
+    """
+    from ..lti.roots import golden_max
+    from .hinfnorm import hinf_norm_bisection
+
+    A, B, C, D = (np.asarray(M, float) for M in L)
+    d = lambda x: abs(1.0 / (1.0 + H1(x)) - 0.5)  # noqa: E731
+    v = np.abs(1.0 / (1.0 + H_grid) - 0.5)
+    best, w_best = float(np.max(v)), float(w_grid[int(np.argmax(v))])
+    # local maxima of the grid, the largest first, each refined between its neighbours
+    inner = np.nonzero((v[1:-1] >= v[:-2]) & (v[1:-1] >= v[2:]))[0] + 1
+    for k in inner[np.argsort(-v[inner])][:8]:
+        x, fx = golden_max(d, w_grid[k - 1], w_grid[k + 1], xtol=1e-10 * w_grid[k])
+        if fx > best:
+            best, w_best = fx, x
+    for x in (math.pi / T,):
+        try:
+            fx = d(x)
+        except np.linalg.LinAlgError:
+            continue
+        if fx > best:
+            best, w_best = fx, x
+    # S - 1/2 = (A - B C, B, -C, 1/2) (C already carries the loop's minus sign: L = C (zI - A)^-1 B)
+    Am, Bm, Cm, Dm = A - B @ C, B, -C, np.array([[0.5]]) - D
+    eye = np.eye(Am.shape[0])
+    P = np.linalg.inv(Am + eye)
+    Ac, Bc, Cc = (Am - eye) @ P, math.sqrt(2.0) * P @ Bm, math.sqrt(2.0) * Cm @ P
+    Dc = Dm - Cm @ P @ Bm
+    r = hinf_norm_bisection((Ac, Bc, Cc, Dc), tol=DISK_TOL)
+    if r.gamma > best:
+        best = r.gamma
+        w_best = 2.0 / T * math.atan(r.peak_w) if math.isfinite(r.peak_w) else math.pi / T
+    upper = (1.0 + 2.0 * DISK_TOL) * best
+    return (2.0 if upper <= 0.5 else 1.0 / upper), w_best / (2 * math.pi)
+
+
+def disk_gain_phase(alpha: float) -> tuple[float, float]:
+    """The gain [dB] and phase [deg] variations a balanced disk margin ``alpha`` guarantees together:
+    ``g_max = (1 + alpha/2)/(1 - alpha/2)`` (infinite for ``alpha >= 2``), ``20 log10 g_max`` and
+    ``arccos((1 + g_min g_max)/(g_min + g_max))`` with ``g_min = 1/g_max`` (the formulas of
+    :func:`disk_margins`, at one alpha)."""
+    if alpha >= 2.0:
+        return math.inf, 90.0
+    if alpha <= 0.0:
+        return 0.0, 0.0
+    g_max = (1 + 0.5 * alpha) / (1 - 0.5 * alpha)
+    g_min = 1.0 / g_max
+    return 20.0 * math.log10(g_max), math.degrees(math.acos(min(1.0, (1 + g_min * g_max) / (g_min + g_max))))
 
 
 def disk_margins(H: np.ndarray) -> tuple[float, float, float]:
@@ -372,10 +477,12 @@ def loop_margins(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     sl = sampled_loop(axis, arch, gains, interface)
     poles = sl.closed_loop_poles()
     rho = float(np.max(np.abs(poles))) if poles.size else 0.0
-    loops = {LOOP_NAMES[c]: _one_loop(sl.broken_matrices(c), sl.dt, n_freq, disk=disk) for c in sl.commands}
+    loops = {LOOP_NAMES[c]: _one_loop(sl.broken_matrices(c), sl.dt, n_freq, disk=disk, stable=rho < 1.0)
+             for c in sl.commands}
     if rho >= 1.0:  # already unstable: no extra delay keeps it stable
         loops = {k: replace(m, delay_s=0.0) for k, m in loops.items()}
-    return Margins(loops=loops, stable=bool(rho < 1.0), spectral_radius=rho, interface=interface)
+    return Margins(loops=loops, stable=bool(rho < 1.0), spectral_radius=rho, interface=interface,
+                   rigid_modes=sl.rigid)
 
 
 def worst_margins(items: Mapping[str, Margins]) -> Margins:

@@ -20,6 +20,7 @@ In-contact linear plant (the paper's eqs. (1)-(6) with the macro moving)::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -108,9 +109,9 @@ def physical_plant(axis: AxisPlant, *, macro: bool = True, micro: bool = True, l
         reaches its manipulator through a Padé approximant (states ``dM1..``, ``da1..``
         appended).  The outputs ``u_M``, ``u_a`` stay the controller's commands.
     """
-    if axis.k_env <= 0:
-        raise PlantError(f"env.k_env = {axis.k_env:g} N/m: the in-contact plant needs k_env > 0; "
-                         f"give the identified contact stiffness")
+    if not (math.isfinite(axis.k_env) and axis.k_env >= 0):
+        raise PlantError(f"env.k_env = {axis.k_env:g} N/m: the plant needs a finite k_env >= 0 "
+                         f"(0 = free air); give the identified contact stiffness")
     fx = axis.flexure
     m, c, k, ke = fx.m, fx.c, fx.k, axis.k_env
     names: list[str] = []
