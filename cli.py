@@ -606,6 +606,23 @@ def _robot_options():
             typer.Option(None, "--robot-delay", metavar="S", help="Robot command latency [s] (default: the "
                          "plant's robot interface; none declared: 0)."))
 
+def _contact_options():
+    return (typer.Option(None, "--contact-states", metavar="LIST",
+                         help="Contact states the design must hold in: a comma list of free, contact (the "
+                              "nominal alone: the paper's one model), all (default: free air, soft, the "
+                              "environment map's range, nominal, wall, stiff) and multiples of the nominal "
+                              "k_env; every design is certified in all of them either way."),
+            typer.Option(None, "--min-disk-margin", metavar="ALPHA",
+                         help="Require this balanced disk margin at every loop in every contact state "
+                              "(exit 3 when no design meets it; default: warn below 0.4)."))
+
+
+def _warn_states(warnings) -> None:
+    """The certificate's warnings, on stderr (docs/tuning.md section 10)."""
+    for w in warnings:
+        typer.echo(f"mmtool: warning: {w}", err=True)
+
+
 @app.command("tune")
 @handled
 def tune_cmd(
@@ -635,6 +652,8 @@ def tune_cmd(
                                                      help="Delay margin the macro loop must keep on the sampled "
                                                           "loop [s] (default: one robot period; the micro loop: "
                                                           "one controller period)."),
+    contact_states: Optional[str] = _contact_options()[0],
+    min_disk_margin: Optional[float] = _contact_options()[1],
     jobs: int = typer.Option(0, "--jobs", "-j", help="Worker processes for the starts of each H-infinity "
                              "solve (0: one per CPU); the result does not depend on it."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
@@ -677,6 +696,7 @@ def tune_cmd(
                               wco_x_hz=wco_x_hz, export_rate_hz=export_rate, starts=starts,
                               rel_tol=tol, seed=seed, K_hf_F=k_hf_f, min_delay_margin=min_delay_margin,
                               robot=plant.axis(a).robot if overridden else None, robot_source=ROBOT_SOURCE,
+                              contact_states=contact_states, min_disk_margin=min_disk_margin,
                               jobs=jobs, progress=progress)
     if json_out is not None:
         write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
@@ -691,6 +711,9 @@ def tune_cmd(
         echo(f"{arch} ({r.method}), axis {a}: bandwidth {r.bandwidth_hz:.4g} Hz (resonance peak "
              f"{d['peak_db']:.2f} dB), gamma {r.gamma:.4g} at w_co,F = {wco}, "
              f"{'stable' if r.stable else 'UNSTABLE'}, {r.seconds:.1f} s")
+        if r.certificate is not None:
+            echo(f"  contact states: {r.certificate.summary()}; tuned for {', '.join(r.tuned_states)}, "
+                 f"synthesis on {', '.join(r.synthesis_states)}")
         for k, v in r.gains.items():
             sign = r.signs.get(k, "")
             unit = "[-]" if units[k] == "-" else units[k]
@@ -713,6 +736,7 @@ def tune_cmd(
             for row in r.robust:
                 echo(f"  {row['label']}: gamma {row['gamma']:.4g}, bandwidth {row['bandwidth_hz']:.4g} Hz, "
                      f"{'stable' if row['stable'] else 'UNSTABLE'}")
+    _warn_states([w for r in results.values() for w in r.warnings])
     if json_out is not None:
         echo(f"wrote {json_out}")
 
@@ -963,6 +987,8 @@ def run_cmd(
     seed: int = typer.Option(0, "--seed", help="Seed of the tuner's starts and the experiments' noise."),
     robot_period: Optional[float] = _robot_options()[0],
     robot_delay: Optional[float] = _robot_options()[1],
+    contact_states: Optional[str] = _contact_options()[0],
+    min_disk_margin: Optional[float] = _contact_options()[1],
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Identify -> tune (unified, lf, rb) -> experiments -> report, in one command."""
@@ -972,7 +998,8 @@ def run_cmd(
     with progress_renderer(True if quiet else None) as progress:
         r = run_pipeline(manifest, out, quick=quick, jobs=jobs, axis=axis, seed=seed, lf_method=lf_method,
                          experiments=() if no_experiments else None, runs=runs, robot_period=robot_period,
-                         robot_delay=robot_delay, progress=progress)
+                         robot_delay=robot_delay, contact_states=contact_states,
+                         min_disk_margin=min_disk_margin, progress=progress)
     bw = ", ".join(f"{a} {v:.3g} Hz" for a, v in r.bandwidth_hz.items())
     echo(f"tuned bandwidth (axis {axis}, linear model): {bw}")
     if r.experiment_cutoff_hz:
@@ -980,6 +1007,7 @@ def run_cmd(
             f"{a} {'-' if v is None else f'{v:.3g} Hz'}" for a, v in r.experiment_cutoff_hz.items()))
     for n in r.notes:
         echo(f"  note: {n}")
+    _warn_states(r.warnings)
     echo(f"wrote {len(r.files)} files to {r.out_dir} ({', '.join(r.files)}); report {r.pages} pages; "
          + ", ".join(f"{k} {v:.1f} s" for k, v in r.seconds.items()))
 

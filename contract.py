@@ -628,6 +628,24 @@ def _check_interface_keys(r: Mapping[str, Any], pre: str, fix: str) -> None:
             number(r[k], k)
     if r.get("margins_worst_variant") is not None and not isinstance(r["margins_worst_variant"], str):
         raise DataError(f"{pre}margins_worst_variant: must be a string (the plant variant); {fix}")
+    if r.get("contact_states") is not None:
+        states = r["contact_states"]
+        if not isinstance(states, list):
+            raise DataError(f"{pre}contact_states: must be a list of states, got {type(states).__name__}; {fix}")
+        for i, st in enumerate(states):
+            st = obj(st, f"contact_states[{i}]", ("label", "k_env", "stable", "spectral_radius"))
+            if not isinstance(st["label"], str):
+                raise DataError(f"{pre}contact_states[{i}].label: must be a string, got {st['label']!r}; {fix}")
+            number(st["k_env"], f"contact_states[{i}].k_env", null=False)
+            number(st["spectral_radius"], f"contact_states[{i}].spectral_radius", null=False)
+            boolean(st["stable"], f"contact_states[{i}].stable")
+    if r.get("stable_k_env_range") is not None:
+        rng = r["stable_k_env_range"]
+        if not (isinstance(rng, list) and all(isinstance(iv, list) and len(iv) == 2 for iv in rng)):
+            raise DataError(f"{pre}stable_k_env_range: must be a list of [low, high] intervals [N/m]; {fix}")
+        for i, (lo, hi) in enumerate(rng):
+            number(lo, f"stable_k_env_range[{i}][0]", null=False)
+            number(hi, f"stable_k_env_range[{i}][1]", null=False)
 
 
 # --------------------------------------------------------------------------- gains

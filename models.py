@@ -19,13 +19,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from .errors import PlantError
 
 __all__ = [
+    "CONTACT_STATE_WORDS",
+    "parse_contact_states",
     "LowPass2",
     "Flexure",
     "Environment",
@@ -326,6 +328,52 @@ IDEAL_INTERFACE = RobotInterface(period_s=None, delay_s=0.0)
 DEFAULT_ROBOT = RobotInterface(period_s=0.008, delay_s=0.001)
 
 
+#: The words of a contact-state list (``--contact-states``, a plant axis's ``"contact_states"``,
+#: a manifest's ``[setup] contact_states``); numbers are multiples of the nominal ``k_env``
+#: (docs/tuning.md section 10).
+CONTACT_STATE_WORDS = ("free", "contact", "all")
+
+
+def parse_contact_states(spec: str | Sequence[Any], *, source: str = "--contact-states",
+                         error: type[Exception] | None = None) -> tuple[Any, ...]:
+    """Tokens of a contact-state list: ``"free"``, ``"contact"``, ``"all"`` or positive numbers
+    (multiples of the nominal ``k_env``), as a comma string or a list.
+
+    Raises
+    ------
+    OptionError
+        An unknown token, a number that is not finite and > 0, or an empty list (``error``
+        instead, e.g. :class:`PlantError` for a plant file's key).
+    """
+    from .errors import OptionError
+
+    err = error or OptionError
+    if not isinstance(spec, (str, list, tuple)):
+        raise err(f"{source}: expected a comma list or a list of contact states, got {type(spec).__name__}; "
+                  f"give e.g. \"all\" or [\"free\", \"contact\", 3]")
+    items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
+    out: list[Any] = []
+    for it in items:
+        if isinstance(it, str) and it.strip().lower() in CONTACT_STATE_WORDS:
+            out.append(it.strip().lower())
+            continue
+        try:
+            if isinstance(it, bool):
+                raise TypeError
+            v = float(it)
+        except (TypeError, ValueError):
+            raise err(f"{source}: {it!r} is not a contact state; give a comma list of free, contact, all "
+                              f"or multiples of the nominal k_env, e.g. free,0.1,contact,3") from None
+        if not (math.isfinite(v) and v > 0):
+            raise err(f"{source}: {it!r}: a multiple of the nominal k_env must be finite and > 0 "
+                              f"(free air is 'free'), e.g. 0.1 or 3")
+        out.append(v)
+    if not out:
+        raise err(f"{source}: empty list; give e.g. all, or contact for the paper's one model")
+    return tuple(out)
+
+
+
 @dataclass(frozen=True)
 class AxisPlant:
     """One axis of the macro-micro manipulator.
@@ -475,7 +523,8 @@ class AxisPlant:
                                  for i, v in enumerate(variants)),
             flexure_variants={str(k): Flexure.from_dict(v, f"{where}.flexure_variants.{k}")
                               for k, v in fvars.items()},
-            extra={k: v for k, v in d.items() if k not in known},
+            extra={k: (list(parse_contact_states(v, source=f"{where}.contact_states", error=PlantError))
+                       if k == "contact_states" else v) for k, v in d.items() if k not in known},
             robot=RobotInterface.from_dict(d["robot"], f"{where}.robot") if "robot" in d else None,
         )
 

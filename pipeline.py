@@ -73,6 +73,9 @@ class RunResult:
         Pages of the report.
     notes : tuple of str
         Choices and caveats.
+    warnings : tuple of str
+        The tunes' warnings (contact states in which a design is unstable, disk margins below
+        0.4: docs/tuning.md section 10), which the CLI prints on stderr.
     """
 
     out_dir: str
@@ -83,18 +86,26 @@ class RunResult:
     checks_failed: int = 0
     pages: int = 0
     notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {"out_dir": self.out_dir, "files": dict(self.files), "seconds": dict(self.seconds),
                 "bandwidth_hz": dict(self.bandwidth_hz), "experiment_cutoff_hz": dict(self.experiment_cutoff_hz),
-                "checks_failed": self.checks_failed, "pages": self.pages, "notes": list(self.notes)}
+                "checks_failed": self.checks_failed, "pages": self.pages, "notes": list(self.notes),
+                "warnings": list(self.warnings)}
 
 
 def _tune_task(plant, arch: str, axis: str, method: str, opts: dict[str, Any]) -> dict[str, Any]:
     """One tune in a worker process of :func:`run_pipeline` (``jobs > 1``): its result's dict."""
     from .tuning.tune import tune
 
-    return tune(plant, arch=arch, axis=axis, method=method, **({} if method == "manual" else opts)).to_dict()
+    return tune(plant, arch=arch, axis=axis, method=method, **_tune_options(method, opts)).to_dict()
+
+
+def _tune_options(method: str, opts: dict[str, Any]) -> dict[str, Any]:
+    """The tune options of one architecture: the manual recipe takes only the contact states (its
+    design is the paper's, certified and warned about, never refused: docs/tuning.md section 10)."""
+    return {"contact_states": opts.get("contact_states")} if method == "manual" else opts
 
 
 def _experiment_pieces(kinds: Sequence[str], runs: int | None) -> list[tuple[tuple[str, ...], int | None, int]]:
@@ -154,6 +165,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                  jobs: int = 1, axis: str = "x", seed: int = 0, lf_method: str = "manual",
                  experiments: Sequence[str] | None = None, runs: int | None = None,
                  starts: int | None = None, robot_period: float | None = None, robot_delay: float | None = None,
+                 contact_states: str | None = None, min_disk_margin: float | None = None,
                  progress: Progress | None = None) -> RunResult:
     """Identify every dataset of ``manifest``, tune the three architectures, run the experiments
     on the emulator and write the report, all into ``out_dir``.
@@ -280,7 +292,8 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
             if a not in tune_axes:
                 tune_axes.append(a)
     n_starts = starts if starts is not None else (1 if quick else 8)
-    opts = dict(starts=n_starts, warm_starts=1 if quick else 3, rel_tol=0.25 if quick else 0.01, seed=seed)
+    opts = dict(starts=n_starts, warm_starts=1 if quick else 3, rel_tol=0.25 if quick else 0.01, seed=seed,
+                contact_states=contact_states, min_disk_margin=min_disk_margin)
     tunes: dict[str, dict[str, Any]] = {}
     tune_docs = []
     plants = {a: plant.axis(a) for a in plant.axes}
@@ -308,7 +321,7 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                     per[a] = _wait(tune_jobs[(arch, a)], ahead)
                 else:
                     r = tune(plant, arch=arch, axis=a, method=method, progress=progress,
-                             **({} if method == "manual" else opts))
+                             **_tune_options(method, opts))
                     per[a] = r.to_dict()
                 report(progress, f"tune {arch} axis {a}", 1, 1)
             tunes[arch] = per
@@ -378,4 +391,5 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     return RunResult(out_dir=str(out), files=files, seconds=seconds,
                      bandwidth_hz={a: float(tunes[a][axis]["bandwidth_hz"] or float("nan")) for a in PAPER_NAMES},
                      experiment_cutoff_hz=cutoffs, checks_failed=len(ident.failed_checks), pages=rep.pages,
-                     notes=tuple(notes))
+                     notes=tuple(notes),
+                     warnings=tuple(w for per in tunes.values() for d in per.values() for w in d.get("warnings", ())))

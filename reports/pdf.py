@@ -17,7 +17,8 @@ experiments        ``mmtool experiment all PLANT.json tune_*.json --json experim
 
 Sections: title page, identification (time series, Bode + FRF + coherence per axis,
 cut-off boxplots, stiffness map, parameter table), tuning (per axis: weights vs achieved
-responses, ``F_des -> F`` Bode, step responses, and one Nyquist page per tuned design; then
+responses, ``F_des -> F`` Bode, step responses, and per tuned design a Nyquist page and a
+contact-state page (:mod:`mmtool.reports.contact_figures`); then
 the gains table and the robot interface and margins table), experiments (bandwidth, runs per
 architecture, time series of the first runs), comparison table.
 
@@ -66,6 +67,7 @@ import numpy as np
 from ..progress import Progress, report
 from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
+from .contact_figures import contact_certificate
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
                       experiment_traces_figure, assembly_figure, force_bode, identification_bode, identification_residuals,
@@ -373,6 +375,9 @@ def _tuning_figures(tunes: list[dict]) -> list:
         order = {a: i for i, a in enumerate(arch_names())}
         for t in sorted(ts, key=lambda t: (order.get(t.get("arch"), len(order)), t.get("method", ""))):
             add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) margins", margins_nyquist, t)
+            if isinstance(t.get("contact_states"), list):
+                add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) contact states",
+                    contact_certificate, t)
     add("tuning: results and gains table", tuning_table, tunes)
     add("tuning: robot interface and margins table", interface_table, tunes)
     return figures
@@ -471,7 +476,11 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
                 missing.append(f"robot interface and margins of the {t.get('arch')} tune result (axis "
                                f"{t.get('axis', 'x')}): not in the file (an older mmtool's), its Nyquist page and "
                                f"margins table rows say so; rerun mmtool tune")
-            elif not isinstance((t.get("curves") or {}).get("loops"), Mapping):
+            if isinstance(t.get("margins"), Mapping) and not isinstance(t.get("contact_states"), list):
+                missing.append(f"contact-state certificate of the {t.get('arch')} tune result (axis "
+                               f"{t.get('axis', 'x')}): not in the file (an older mmtool's), no contact-state "
+                               f"page; rerun mmtool tune")
+            if isinstance(t.get("margins"), Mapping) and not isinstance((t.get("curves") or {}).get("loops"), Mapping):
                 missing.append(f"loop responses (curves.loops) of the {t.get('arch')} tune result (axis "
                                f"{t.get('axis', 'x')}): its Nyquist page shows the margins only; rerun mmtool tune")
         for a in PAPER_NAMES:

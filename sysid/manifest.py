@@ -40,7 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import MMToolError, OptionError, PlantError
-from ..models import ROM_M, V_MAX, AxisPlant, Environment, Flexure, LowPass2, Plant, RobotInterface
+from ..models import ROM_M, V_MAX, AxisPlant, Environment, Flexure, LowPass2, Plant, RobotInterface, parse_contact_states
 from ..progress import Progress, report
 
 __all__ = ["DatasetSpec", "ExpectSpec", "Manifest", "read_manifest", "CheckOutcome", "GroupSummary",
@@ -56,8 +56,9 @@ PLANT_KEYS = {"lowpass2": ("K", "zeta", "fc_hz"), "flexure": ("m", "c", "k"), "s
 
 _SETUP_KEYS = {"name": str, "description": str, "emulated": bool, "truth": str, "default_flexure": str,
                "intersample": str, "offset": str, "rom_m": float, "v_max": float,
-               "robot_period_s": float, "robot_delay_s": float, "axes": dict}
+               "robot_period_s": float, "robot_delay_s": float, "contact_states": str, "axes": dict}
 _ROBOT_KEYS = ("robot_period_s", "robot_delay_s")
+_AXIS_SETUP_KEYS = _ROBOT_KEYS + ("contact_states",)
 _COMMON = ("id", "model", "axis", "role", "file", "time", "rate_hz", "location", "repetition", "variant",
            "intersample", "offset", "resample", "description")
 _DATASET_KEYS = {
@@ -234,6 +235,7 @@ def _parse_setup(t: Any, path: Path) -> dict[str, Any]:
     s["rom_m"] = _get_num(t, "rom_m", where, positive=True, unit="m") or ROM_M
     s["v_max"] = _get_num(t, "v_max", where, positive=True, unit="m/s") or V_MAX
     s.update(_parse_robot(t, where))
+    s.update(_parse_contact(t, where))
     axes = t.get("axes", {})
     if not isinstance(axes, Mapping):
         raise where("axes", f"expected tables [setup.axes.NAME] with {' / '.join(_ROBOT_KEYS)}, got {axes!r}")
@@ -242,8 +244,8 @@ def _parse_setup(t: Any, path: Path) -> dict[str, Any]:
         aw = _Where(path, f"[setup.axes.{name}]")
         if not isinstance(at, Mapping):
             raise aw(None, f"expected a table with {' / '.join(_ROBOT_KEYS)}, got {at!r}")
-        _unknown_keys(at, list(_ROBOT_KEYS), aw, f"[setup.axes.{name}]")
-        s["axes"][str(name)] = _parse_robot(at, aw)
+        _unknown_keys(at, list(_AXIS_SETUP_KEYS), aw, f"[setup.axes.{name}]")
+        s["axes"][str(name)] = {**_parse_robot(at, aw), **_parse_contact(at, aw)}
     if not s["axes"]:
         del s["axes"]
     return s
@@ -267,10 +269,27 @@ def _parse_robot(t: Mapping[str, Any], where: _Where) -> dict[str, Any]:
     return out
 
 
+def _parse_contact(t: Mapping[str, Any], where: _Where) -> dict[str, Any]:
+    """``contact_states`` of a setup table (a comma string or a list: free, contact, all, multiples of
+    the nominal k_env; docs/tuning.md section 10), checked here and written into the plant's axes."""
+    if "contact_states" not in t:
+        return {}
+    try:
+        return {"contact_states": list(parse_contact_states(t["contact_states"], source="contact_states"))}
+    except OptionError as e:
+        raise where("contact_states", str(e).removeprefix("contact_states: ")) from None
+
+
+def _axis_contact(setup: Mapping[str, Any], axis: str) -> list[Any] | None:
+    """The contact states that apply to ``axis``: ``[setup.axes.AXIS]``, else ``[setup]``, else none."""
+    per = setup.get("axes", {}).get(axis, {})
+    return per.get("contact_states", setup.get("contact_states"))
+
+
 def _axis_robot(setup: Mapping[str, Any], axis: str) -> dict[str, Any]:
     """The robot keys that apply to ``axis``: ``[setup]``, overridden by ``[setup.axes.AXIS]``."""
     r = {k: setup[k] for k in _ROBOT_KEYS if k in setup}
-    r.update(setup.get("axes", {}).get(axis, {}))
+    r.update({k: v for k, v in setup.get("axes", {}).get(axis, {}).items() if k in _ROBOT_KEYS})
     return r
 
 
@@ -734,7 +753,8 @@ def build_plant(manifest: Manifest, results: Sequence[Any]) -> tuple[Plant | Non
                 macro_variants=tuple(macro_variants), flexure_variants=fvars,
                 extra={"std": std, "env_map": env_map, "macro_locations": macro_locations,
                        "nominal_flexure": nominal, "env_source": env_source,
-                       "n_datasets": {r: len(idx[r]) for r in ROLES}})
+                       "n_datasets": {r: len(idx[r]) for r in ROLES},
+                       **({} if _axis_contact(setup, ax) is None else {"contact_states": _axis_contact(setup, ax)})})
             notes.append(f"axis {ax!r}: env.k_env = {env_source}; nominal flexure {nominal!r}; "
                          f"std over datasets (estimator std for single datasets)")
         except PlantError as e:

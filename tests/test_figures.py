@@ -292,15 +292,22 @@ def _no_margins(monkeypatch):
 
 
 def test_disk_margin_circle_is_the_region_the_disk_margin_excludes(margin_tunes):
-    """The disk touches every stored loop curve (python-control's alpha is taken on the same
-    frequencies), and crosses the real axis at python-control's disk gain margin."""
+    """Every stored loop curve stays outside the disk (the disk margin is the certified minimum over
+    the whole band, docs/tuning.md section 10, so the 300 stored points come close to it but never
+    inside), and the disk crosses the real axis at the disk gain margin."""
     for t in margin_tunes:
         for loop, m in t["margins"].items():
+            if not 0.0 < m["disk_alpha"] < 2.0:  # nothing fed back, or an unstable loop (alpha 0): no disk
+                assert F.disk_margin_circle(m["disk_alpha"]) is None
+                assert m["disk_alpha"] >= 2.0 or not t["margins_stable"]
+                continue
             c = t["curves"]["loops"][loop]
             L = np.asarray(c["re"]) + 1j * np.asarray(c["im"])
             center, radius = F.disk_margin_circle(m["disk_alpha"])
-            # L outside the disk, at distance 0 at the worst frequency (curves stored to 6 digits)
-            assert np.min(np.abs(L - center)) == pytest.approx(radius, rel=1e-4, abs=1e-5)
+            # L outside the disk (curves stored to 6 digits), and close to it near the worst frequency
+            d = np.min(np.abs(L - center))
+            assert d >= radius * (1 - 1e-4) - 1e-5
+            assert d <= radius * 1.25 + 1e-3
             assert 20 * math.log10(1 / abs(center + radius)) == pytest.approx(m["disk_gain_db"], rel=1e-9)
     assert F.disk_margin_circle(2.0) is None and F.disk_margin_circle(math.nan) is None
 

@@ -161,7 +161,10 @@ def test_tune_interface_and_margins_are_read_back(made, tmp_path):
     assert lf["min_delay_margin_micro_s"] == 1.0 / lf["robot"]["controller_rate_hz"]  # one controller period
     assert "min_delay_margin_micro_s" not in rb
     assert set(lf["margins"]["micro"]) == {"gain_db", "phase_deg", "delay_s", "disk_alpha", "disk_gain_db",
-                                           "disk_phase_deg", "crossover_hz", "phase_crossover_hz"}
+                                           "disk_phase_deg", "disk_hz", "crossover_hz", "phase_crossover_hz"}
+    for t in (lf, rb):  # certified in every contact state (docs/tuning.md section 10)
+        assert t["contact_states"][0]["label"] == "free air" and t["stable_all_states"] is True
+        assert t["stable_k_env_range"][0][0] == 0.0
     loop = lf["curves"]["loops"]["micro"]
     assert len(loop["f_hz"]) == len(loop["re"]) == len(loop["im"]) > 2
     raw = json.loads(made["tune_rb"].read_text())

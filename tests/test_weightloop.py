@@ -261,10 +261,12 @@ def test_paper_ranking_on_the_default_plant():
     Paper: 17.34 Hz (unified), 8.13 Hz (lf, manual), 1.39 Hz (rb).  Loose bands: the unified
     -3 dB bandwidth sits next to a -2.9 dB shoulder at ~17.7 Hz and is 17-29 Hz depending on
     which side of -3 dB that shoulder falls (docs/tuning.md); lf manual dips to -3.05 dB at 5 Hz.
+    The paper's one-model formulation (``contact_states="contact"``): a design that must also hold
+    in free air ranks otherwise (docs/tuning.md section 10; test_contact_states.py).
     """
-    uni = tune(PLANT, arch="unified", rel_tol=0.02)
-    lf = tune(PLANT, arch="lf", method="manual")
-    rb = tune(PLANT, arch="rb", rel_tol=0.02)
+    uni = tune(PLANT, arch="unified", rel_tol=0.02, contact_states="contact")
+    lf = tune(PLANT, arch="lf", method="manual", contact_states="contact")
+    rb = tune(PLANT, arch="rb", rel_tol=0.02, contact_states="contact")
     assert uni.stable and lf.stable and rb.stable
     assert uni.gamma < 1 and rb.gamma < 1
     assert uni.signs["c_x"] == "-"  # the design the study found: a negative derivative gain

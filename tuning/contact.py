@@ -36,11 +36,12 @@ import numpy as np
 from ..architectures.registry import get
 from ..architectures.spec import Architecture
 from ..errors import OptionError, PlantError
-from ..models import AxisPlant, Environment
+from ..models import CONTACT_STATE_WORDS, AxisPlant, Environment, parse_contact_states
 
-__all__ = ["ContactState", "contact_states", "parse_contact_states", "rigid_states", "RIGID_CONSEQUENCES",
+__all__ = ["ContactState", "contact_states", "rigid_states", "RIGID_CONSEQUENCES",
            "StateCertificate", "Certificate", "certify", "state_failure", "SOFT_FACTOR", "STIFF_FACTOR",
-           "WALL_FACTOR", "LATERAL_AXES", "SWEEP_MAX_FACTOR", "MIN_DISK_MARGIN_WARN", "DEFAULT_CONTACT_STATES",
+           "WALL_FACTOR", "LATERAL_AXES", "state_radius", "SWEEP_MAX_FACTOR", "REQUIRED_SWEEP_MAX_FACTOR",
+           "REQUIRED_SWEEP_N", "sweep_failure", "MIN_DISK_MARGIN_WARN", "DEFAULT_CONTACT_STATES",
            "FREE_AIR_SENSITIVITY_PEAK"]
 
 #: The soft bound: a contact ten times softer than the identified one (a plastic part, a compliant
@@ -63,6 +64,12 @@ LATERAL_AXES = ("x", "y")
 #: Upper end of the stability sweep, as a multiple of the nominal ``k_env``.
 SWEEP_MAX_FACTOR = 100.0
 
+#: The tuner requires stability for every ``k_env`` from 0 to this multiple of the nominal (on
+#: :data:`REQUIRED_SWEEP_N` log-spaced points from ``1e-3 x``, and free air): the stiff bound with a
+#: factor of three for an arm stiffer than estimated; beyond it the sweep is reported, not required.
+REQUIRED_SWEEP_MAX_FACTOR = 10.0
+REQUIRED_SWEEP_N = 25
+
 #: Disk margin below which a design is warned about (about +-3.5 dB and +-23 deg together).
 MIN_DISK_MARGIN_WARN = 0.4
 
@@ -72,6 +79,7 @@ FREE_AIR_SENSITIVITY_PEAK = 2.0
 
 #: ``--contact-states`` when neither the option nor the plant says otherwise.
 DEFAULT_CONTACT_STATES = "all"
+assert DEFAULT_CONTACT_STATES in CONTACT_STATE_WORDS
 
 #: What a rigid-body mode means, by plant state.
 RIGID_CONSEQUENCES = {
@@ -113,37 +121,6 @@ class ContactState:
         return {"label": self.label, "factor": self.factor, "k_env": self.k_env}
 
 
-def parse_contact_states(spec: str | Sequence[Any] | None, *, source: str = "--contact-states") -> tuple[Any, ...]:
-    """Tokens of a contact-state list: ``"free"``, ``"contact"``, ``"all"`` or positive numbers
-    (multiples of the nominal ``k_env``), as a comma string or a list.
-
-    Raises
-    ------
-    OptionError
-        An unknown token, a number that is not finite and > 0, or an empty list.
-    """
-    if spec is None:
-        spec = DEFAULT_CONTACT_STATES
-    items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
-    out: list[Any] = []
-    for it in items:
-        if isinstance(it, str) and it.strip().lower() in ("free", "contact", "all"):
-            out.append(it.strip().lower())
-            continue
-        try:
-            v = float(it)
-        except (TypeError, ValueError):
-            raise OptionError(f"{source}: {it!r} is not a contact state; give a comma list of free, contact, all "
-                              f"or multiples of the nominal k_env, e.g. free,0.1,contact,3") from None
-        if not (math.isfinite(v) and v > 0):
-            raise OptionError(f"{source}: {it!r}: a multiple of the nominal k_env must be finite and > 0 "
-                              f"(free air is 'free'), e.g. 0.1 or 3")
-        out.append(v)
-    if not out:
-        raise OptionError(f"{source}: empty list; give e.g. all, or contact for the paper's one model")
-    return tuple(out)
-
-
 def _map_range(ax: AxisPlant) -> tuple[float, float] | None:
     """Smallest and largest ``k_env`` of the axis's environment map [N/m] (``None``: no map)."""
     env_map = ax.extra.get("env_map")
@@ -180,7 +157,7 @@ def contact_states(ax: AxisPlant, axis: str = "x", spec: str | Sequence[Any] | N
     """
     if spec is None and "contact_states" in ax.extra:
         spec, source = ax.extra["contact_states"], f"{axis}.contact_states"
-    tokens = parse_contact_states(spec, source=source)
+    tokens = parse_contact_states(DEFAULT_CONTACT_STATES if spec is None else spec, source=source)
     k0 = ax.k_env
     if not (math.isfinite(k0) and k0 > 0):
         raise PlantError(f"{axis}.env.k_env = {k0:g} N/m: the nominal contact stiffness must be > 0 (the "
@@ -379,12 +356,25 @@ def state_failure(cert_state: StateCertificate, required: Mapping[str, float] | 
     return None
 
 
-def _radius(ax: AxisPlant, spec: Architecture, gains: Mapping[str, Any], iface, k_env: float) -> float:
+def state_radius(ax: AxisPlant, spec: Architecture, gains: Mapping[str, Any], iface, k_env: float) -> float:
+    """Spectral radius of the sampled loop of ``ax`` at ``k_env`` [N/m] (rigid-body modes taken out)."""
     from .margins import sampled_loop
 
     sl = sampled_loop(replace(ax, env=Environment(k_env)), spec, gains, iface)
     p = sl.closed_loop_poles()
     return float(np.max(np.abs(p))) if p.size else 0.0
+
+
+def sweep_failure(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], iface) -> ContactState | None:
+    """The first ``k_env`` of the required sweep (``1e-3`` to :data:`REQUIRED_SWEEP_MAX_FACTOR` times
+    the nominal, :data:`REQUIRED_SWEEP_N` log-spaced points) at which the sampled loop is unstable,
+    as a contact state labelled by its factor, or ``None``."""
+    spec = get(arch)
+    for f in np.logspace(-3, math.log10(REQUIRED_SWEEP_MAX_FACTOR), REQUIRED_SWEEP_N):
+        k = float(f) * ax.k_env
+        if not state_radius(ax, spec, gains, iface, k) < 1.0:
+            return ContactState(f"{f:.3g} x (sweep)", float(f), k)
+    return None
 
 
 def certify(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], iface,
@@ -423,7 +413,7 @@ def certify(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], i
     if sweep:
         grid = [0.0] + list(k0 * np.logspace(-4, math.log10(SWEEP_MAX_FACTOR), n_sweep))
         ks = list(grid)
-        rho = [_radius(ax, spec, gains, iface, k) for k in grid]
+        rho = [state_radius(ax, spec, gains, iface, k) for k in grid]
         ok = [r < 1.0 for r in rho]
         edges = []
         for i in range(len(grid) - 1):
@@ -434,7 +424,7 @@ def certify(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], i
                     if hi / lo - 1 < 1e-6:
                         break
                     mid = math.sqrt(lo * hi)
-                    if (_radius(ax, spec, gains, iface, mid) < 1.0) == ok_lo:
+                    if (state_radius(ax, spec, gains, iface, mid) < 1.0) == ok_lo:
                         lo = mid
                     else:
                         hi = mid

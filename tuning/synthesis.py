@@ -24,7 +24,8 @@ from ..models import AxisPlant
 from .plant import PLANT_INPUTS, physical_plant
 from .generalized import closed_loop as lft
 
-__all__ = ["SynthesisPlant", "synthesis_plant", "generalized_plant", "T_FILTER_BOUNDS", "controller_structure"]
+__all__ = ["SynthesisPlant", "synthesis_plant", "generalized_plant", "free_air_plant", "T_FILTER_BOUNDS",
+           "controller_structure"]
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,53 @@ def generalized_plant(axis: AxisPlant, arch: str | Architecture, weights, *, lag
 
     sp = synthesis_plant(axis, arch, weights, lag=lag)
     return GeneralizedPlant(P=(sp.A, sp.B, sp.C, sp.D), nw=sp.nw, nu=sp.nu)
+
+
+def free_air_plant(axis: AxisPlant, arch: str | Architecture, *, lag=None):
+    """The free-air model of the synthesis (``docs/tuning.md`` section 10), or ``None`` when the
+    architecture closes no loop in free air (rb: its only command reads the force error).
+
+    The axis at ``k_env = 0`` with its rigid-body states taken out
+    (:func:`mmtool.tuning.contact.rigid_states`: poles at ``s = 0`` that no gain moves), so that
+    the synthesis's abscissa margin applies to every other pole.  There is no force, so no force
+    goal: the exogenous input is the centring reference, one unit of ``w`` = ``x_max`` of
+    ``xp_des``, and the one performance output ``p_x = (xp_des - xp) / (x_max
+    FREE_AIR_SENSITIVITY_PEAK)``, so that ``||T_wz|| < 1`` is the centring loop's sensitivity
+    peak below :data:`~mmtool.tuning.contact.FREE_AIR_SENSITIVITY_PEAK`.
+
+    Returns
+    -------
+    GeneralizedPlant or None
+    """
+    from dataclasses import replace
+
+    from ..models import Environment
+    from .contact import FREE_AIR_SENSITIVITY_PEAK, rigid_states
+    from .generalized import GeneralizedPlant
+
+    spec = get(arch)
+    if not spec.uses_micro:
+        return None
+    pp = physical_plant(replace(axis, env=Environment(0.0)), micro=True, lag=lag)
+    ucols = [PLANT_INPUTS.index(u) for u in spec.commands]
+    xcol = PLANT_INPUTS.index("xp_des")
+    Cy, Dy = pp.signal_rows(spec.measurements)
+    generic = {g.name: (0.01 if g.kind == "time" else 1.0) for g in spec.gains}
+    rigid = rigid_states(pp.A, pp.B[:, ucols], Cy, None, spec.matrices(generic), pp.states)
+    keep = [i for i, n in enumerate(pp.states) if n not in rigid]
+    A = pp.A[np.ix_(keep, keep)]
+    B1 = pp.B[keep][:, [xcol]] * axis.rom_m
+    B2 = pp.B[keep][:, ucols]
+    Ce, De = pp.rows(["x_err"])
+    scale = 1.0 / (axis.rom_m * FREE_AIR_SENSITIVITY_PEAK)
+    C1 = Ce[:, keep] * scale
+    D11 = De[:, [xcol]] * axis.rom_m * scale
+    D12 = De[:, ucols] * scale
+    C2 = Cy[:, keep]
+    D21 = Dy[:, [xcol]] * axis.rom_m
+    D22 = np.zeros((Cy.shape[0], len(ucols)))
+    P = (A, np.hstack([B1, B2]), np.vstack([C1, C2]), np.block([[D11, D12], [D21, D22]]))
+    return GeneralizedPlant(P=P, nw=1, nu=len(ucols), name="free air")
 
 
 #: Bounds of T_filter [s] in the H-infinity tuning (1 ms: the PDT1 pole stays below 160 Hz,

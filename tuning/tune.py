@@ -20,8 +20,10 @@ from .analysis import LoopAnalysis, TuneCurves, analyse, tune_curves
 from .interface import CONTROLLER_RATE_HZ, PADE_PHASE_TOL_DEG, CommandLag, SampledInterface, pade_order, pade_phase_error_deg
 from .manual import manual_lf
 from .margins import Margins, loop_margins, worst_margins
+from .contact import (MIN_DISK_MARGIN_WARN, Certificate, ContactState, certify, contact_states as states_of,
+                      state_radius, sweep_failure)
 from .plant import plant_variants
-from .synthesis import T_FILTER_BOUNDS
+from .synthesis import T_FILTER_BOUNDS, free_air_plant
 from .weightloop import design_wco, weight_loop
 from .weights import WeightSet, paper_weights
 
@@ -86,6 +88,17 @@ class TuneResult:
     pade_error_deg : dict
         Per delayed command, the Padé approximant's largest phase error at its loop's
         crossovers [deg].
+    certificate : Certificate or None
+        The design in every contact state of the axis (:func:`mmtool.tuning.contact.certify`):
+        the tuned states and the default set (JSON ``"contact_states"``,
+        ``"stable_k_env_range"``, ``"k_env_sweep"``).
+    tuned_states : tuple of str
+        Labels of the contact states the design is required to hold in (``--contact-states``).
+    synthesis_states : tuple of str
+        Labels of the states that entered the synthesis (the active set; ``"nominal"`` first).
+    warnings : tuple of str
+        What a user must read before loading the gains: states in which the loop is unstable,
+        disk margins below :data:`~mmtool.tuning.contact.MIN_DISK_MARGIN_WARN` (stderr).
     """
 
     arch: str
@@ -111,6 +124,10 @@ class TuneResult:
     margins: Margins | None = None
     min_delay_margin: dict[str, float] | None = None
     pade_error_deg: dict[str, float] | None = None
+    certificate: Certificate | None = None
+    tuned_states: tuple[str, ...] = ()
+    synthesis_states: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     @property
     def bandwidth_hz(self) -> float:
@@ -199,6 +216,12 @@ class TuneResult:
             d["min_delay_margin_s"] = req.get("macro")
             if "micro" in self.margins.loops:
                 d["min_delay_margin_micro_s"] = req.get("micro")
+        if self.certificate is not None:
+            d.update(self.certificate.to_dict())
+            d["stable_all_states"] = self.certificate.stable
+            d["tuned_contact_states"] = list(self.tuned_states)
+            d["synthesis_contact_states"] = list(self.synthesis_states)
+            d["warnings"] = list(self.warnings)
         if self.curves is not None:
             d["curves"] = self.curves.to_dict()
             if self.margins is not None and all(m.f_hz.size for m in self.margins.loops.values()):
@@ -212,7 +235,8 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
          warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01, K_hf_F: float | None = None,
          weights: WeightSet | None = None, robot: RobotInterface | None = None, robot_source: str = "options",
          controller_rate_hz: float | None = None, min_delay_margin: float | None = None,
-         model_interface: bool = True, jobs: int = 1, progress=None) -> TuneResult:
+         model_interface: bool = True, contact_states: str | Sequence[Any] | None = None,
+         min_disk_margin: float | None = None, jobs: int = 1, progress=None) -> TuneResult:
     """Tune ``arch`` on one axis of ``plant`` (``docs/tuning.md``).
 
     Parameters
@@ -258,6 +282,16 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         ``True`` (default): the synthesis model has the interface's command delays
         (docs/tuning.md section 9); ``False``: the continuous model without them (the
         margins are still taken at the interface, and not required).
+    contact_states : str or sequence, optional
+        The contact states the design must hold in (``--contact-states``: a comma list of
+        ``free``, ``contact``, ``all`` and multiples of the nominal ``k_env``; default the plant
+        axis's ``"contact_states"``, else ``"all"``; :func:`mmtool.tuning.contact.contact_states`).
+        A state enters the synthesis only when a design fails it (an active set); ``"contact"``
+        is the paper's one-model formulation.  Every design is certified in these and the
+        default set either way (:attr:`TuneResult.certificate`).
+    min_disk_margin : float, optional
+        Require a balanced disk margin of at least this alpha at every loop in every tuned state
+        (``--min-disk-margin``; the manual recipe is only warned about).
     jobs : int
         Worker processes for the starts of every H-infinity solve (``0``: one per CPU); the
         result does not depend on it.
@@ -315,19 +349,78 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     notes: list[str] = [iface.describe()]
     models = [("nominal", ax)] + ([] if not robust else variants)
     required = {"macro": min_dm, "micro": iface.controller_period} if model_interface else None
+    tuned = states_of(ax, axis, contact_states)
+    certified = _merge_states(tuned, states_of(ax, axis, "all"))
+    if min_disk_margin is not None and not (isinstance(min_disk_margin, (int, float))
+                                            and math.isfinite(min_disk_margin) and 0 < min_disk_margin < 2):
+        raise OptionError(f"--min-disk-margin {min_disk_margin!r}: the balanced disk margin alpha must lie in "
+                          f"(0, 2), e.g. 0.4 (about +-3.5 dB and +-23 deg)")
+    # the contact models the design must hold in: (variant label, axis) x tuned states
+    checked = variants if robust else [("nominal", ax)]
+    active: list[tuple[str, ContactState]] = [(lab, st) for lab, _ in checked for st in tuned if st.factor == 1.0]
 
     def margins_of(gains: dict[str, float], disk: bool) -> Margins:
         per = {label: loop_margins(a, arch, gains, iface, disk=disk) for label, a in models}
         return per["nominal"] if len(per) == 1 else worst_margins(per)
 
     def shortfall(gains: dict[str, float]) -> str | None:
-        return margins_of(gains, False).shortfall(required)
+        """Why a design misses the requirements: the delay margins on the tuned models, stability in
+        every (variant, contact state), the disk-margin floor; a failing state that is not yet in
+        the synthesis raises :class:`_EnterState` (the active set)."""
+        if required is not None:
+            why = margins_of(gains, False).shortfall(required)
+            if why:
+                return why
+        if method == "manual":
+            return None  # the paper's recipe: checked in every state and warned about, never refused
+        for lab, a in checked:
+            for st in tuned:
+                if (lab, st) in active and st.factor == 1.0:
+                    continue  # the tuned model itself: its stability is the margins' check above
+                rho = state_radius(a, spec, gains, iface, st.k_env)
+                if not rho < 1.0:
+                    why = (f"the sampled loop is unstable in {st.label} (k_env {st.k_env:.4g} N/m, pole modulus "
+                           f"{rho:.6g}{'' if lab == 'nominal' else ', ' + lab})")
+                    if method != "manual" and (lab, st) not in active:
+                        raise _EnterState(lab, st, why)
+                    return why
+        if not robust and len(tuned) > 1:  # every k_env up to REQUIRED_SWEEP_MAX_FACTOR x, between the states
+            st = sweep_failure(ax, spec, gains, iface)
+            if st is not None:
+                why = f"the sampled loop is unstable at k_env {st.k_env:.4g} N/m ({st.factor:.3g} x nominal)"
+                if ("nominal", st) not in active:
+                    raise _EnterState("nominal", st, why)
+                return why
+        if min_disk_margin is not None and method != "manual":
+            for st in tuned:
+                m = loop_margins(st.axis(ax), spec, gains, iface, disk=True)
+                for name, lm in m.loops.items():
+                    if not lm.disk_alpha >= min_disk_margin:
+                        why = (f"the {name} loop's disk margin {lm.disk_alpha:.3f} is below --min-disk-margin "
+                               f"{min_disk_margin:g} in {st.label}")
+                        if ("nominal", st) not in active and not robust:
+                            raise _EnterState("nominal", st, why)
+                        return why
+        return None
 
+    needs_accept = required is not None or len(tuned) > 1 or min_disk_margin is not None
     pade_err = None
+    entered: list[str] = []
     for attempt in range(3):
-        design = _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts,
-                         warm_starts, seed, rel_tol, lag, shortfall if required is not None else None, jobs,
-                         progress)
+        while True:
+            synth_axes = [st.axis(dict(checked)[lab]) for lab, st in active if not st.free]
+            fixed = [p for p in (free_air_plant(dict(checked)[lab], arch, lag=lag) for lab, st in active if st.free)
+                     if p is not None]
+            try:
+                design = _design(ax, spec, arch, method, weights, synth_axes, fixed, physical_signs, abscissa,
+                                 starts, warm_starts, seed, rel_tol, lag, shortfall if needs_accept else None,
+                                 jobs, progress)
+                break
+            except _EnterState as e:
+                active.append((e.label, e.state))
+                entered.append(f"{e.state.label}{'' if e.label == 'nominal' else ' (' + e.label + ')'}")
+                notes.append(f"{e.why}: that contact state entered the synthesis (active set) and the weight "
+                             f"loop started again")
         margins = margins_of(design[0], True)
         if lag is None:
             break
@@ -340,6 +433,8 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         lag = lag.with_orders(orders["macro"], orders["micro"])
     gains, wl_wco, ws_eval, history, dnotes = design
     notes.extend(dnotes)
+    cert = certify(ax, spec, gains, iface, certified)
+    warnings = _state_warnings(cert, tuned, arch, axis)
     if required is not None:
         why = margins.shortfall(required)
         if why:
@@ -351,6 +446,14 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     elif not margins.stable:
         notes.append("the sampled loop with the robot interface is UNSTABLE: this design was tuned "
                      "without the interface's delays")
+    if min_disk_margin is not None:
+        low = [(lab, loop, a) for lab, loop, a in cert.disk_below(min_disk_margin)
+               if lab in {st.label for st in tuned}]
+        if low and method != "manual":
+            lab, loop, a = min(low, key=lambda t: t[2])
+            raise InfeasibleError(f"{arch} on axis {axis}: no design meets --min-disk-margin {min_disk_margin:g}: "
+                                  f"the {loop} loop's disk margin is {a:.3f} in {lab}; relax --min-disk-margin "
+                                  f"or the weights")
     an = analyse(ax, arch, gains, ws_eval, lag=lag)
     bwr = an.bandwidth
     if len(bwr.crossings_hz) > 1:
@@ -381,11 +484,56 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
                       analysis=an, weights=ws_eval, physical_signs=physical_signs, abscissa_max=abscissa,
                       robust=tuple(robust_rows), history=history, notes=tuple(notes),
                       seconds=time.perf_counter() - t0, export=export, curves=curves, interface=iface,
-                      lag=lag, margins=margins, min_delay_margin=required, pade_error_deg=pade_err)
+                      lag=lag, margins=margins, min_delay_margin=required, pade_error_deg=pade_err,
+                      certificate=cert, tuned_states=tuple(st.label for st in tuned),
+                      synthesis_states=tuple(dict.fromkeys(st.label for _, st in active)),
+                      warnings=tuple(warnings))
 
 
-def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, abscissa, starts, warm_starts,
-            seed, rel_tol, lag, shortfall, jobs, progress):
+class _EnterState(Exception):
+    """A design fails a contact state that is not in the synthesis yet: the tuner adds it."""
+
+    def __init__(self, label: str, state: ContactState, why: str):
+        super().__init__(why)
+        self.label, self.state, self.why = label, state, why
+
+
+def _merge_states(*groups: Sequence[ContactState]) -> tuple[ContactState, ...]:
+    """The union of several state lists by ``k_env`` (the first label wins), sorted."""
+    seen: dict[float, ContactState] = {}
+    for g in groups:
+        for st in g:
+            seen.setdefault(st.k_env, st)
+    return tuple(sorted(seen.values(), key=lambda s: s.k_env))
+
+
+def _state_warnings(cert: Certificate, tuned: Sequence[ContactState], arch: str, axis: str) -> list[str]:
+    """The certificate's findings a user must read (docs/tuning.md section 10)."""
+    out = []
+    tuned_labels = {st.label for st in tuned}
+    for sc in cert.states:
+        if not sc.stable:
+            kind = "a tuned state" if sc.state.label in tuned_labels else "not a tuned state (--contact-states)"
+            out.append(f"{arch} on axis {axis} is UNSTABLE in {sc.state.label} (k_env {sc.state.k_env:.4g} N/m; "
+                       f"sampled loop pole modulus {sc.spectral_radius:.5g}; {kind}): do not load these gains "
+                       f"where the tool can be in that state")
+    low: dict[str, list[tuple[str, float]]] = {}
+    for lab, loop, a in cert.disk_below(MIN_DISK_MARGIN_WARN):
+        if next(s for s in cert.states if s.state.label == lab).stable:
+            low.setdefault(loop, []).append((lab, a))
+    for loop, items in low.items():
+        lab, a = min(items, key=lambda t: t[1])
+        g_db, p_deg = next(s for s in cert.states if s.state.label == lab).margins.loops[loop].disk_gain_db, \
+            next(s for s in cert.states if s.state.label == lab).margins.loops[loop].disk_phase_deg
+        out.append(f"{arch} on axis {axis}: the {loop} loop's disk margin is below {MIN_DISK_MARGIN_WARN:g} in "
+                   f"{len(items)} of {len(cert.states)} contact states, worst alpha {a:.3f} in {lab} (+-{g_db:.2g} dB "
+                   f"and +-{p_deg:.2g} deg together; "
+                   + ", ".join(f"{lb} {al:.3f}" for lb, al in items) + ")")
+    return out
+
+
+def _design(ax, spec, arch, method, weights, synth_axes, fixed_plants, physical_signs, abscissa, starts,
+            warm_starts, seed, rel_tol, lag, shortfall, jobs, progress):
     """One design on the model with the command delays ``lag``: ``(gains, wco_F [rad/s] or None,
     the weights it is judged by, weight-loop history, notes)``.  ``shortfall(gains) -> None | str``
     is the delay-margin requirement (``None``: none)."""
@@ -401,11 +549,10 @@ def _design(ax, spec, arch, method, weights, variants, robust, physical_signs, a
                      f"the manual design meets the weights at no w_co,F >= 0.01 Hz (its force sensitivity peak "
                      f"exceeds F_norm/(K_hf,F F_ref)); gamma is given at w_co,F = {weights.F.wco_hz:g} Hz")
         return gains, wl_wco, ws_eval, history, notes
-    axes = [a for _, a in variants] if robust else [ax]
-    wl = weight_loop(axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
+    wl = weight_loop(synth_axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
                      starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, lag=lag,
                      accept=None if shortfall is None else (lambda th: shortfall(spec.gains_from_values(th))),
-                     jobs=jobs, progress=progress)
+                     fixed_plants=fixed_plants, jobs=jobs, progress=progress)
     gains = spec.gains_from_values(wl.theta)
     if wl.hit_upper:
         notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "

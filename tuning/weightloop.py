@@ -79,7 +79,8 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 physical_signs: bool = False, abscissa_max: float = -0.05, starts: int = 8,
                 warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01,
                 wco_range_hz: tuple[float, float] = (0.01, 2000.0), wco_start_hz: float = 1.0,
-                max_iter: int = 200, lag=None, accept=None, jobs: int = 1, progress=None) -> WeightLoopResult:
+                max_iter: int = 200, lag=None, accept=None, fixed_plants: Sequence[Any] = (), jobs: int = 1,
+                progress=None) -> WeightLoopResult:
     """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bracket and secant on ``log w_co,F``).
 
     Parameters
@@ -112,7 +113,12 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         Command delays of the robot interface in the synthesis model (docs/tuning.md section 9).
     accept : callable, optional
         ``accept(theta) -> None | str``: a further requirement on a solve's design (the
-        delay margin); a string says why it misses, and the point counts as infeasible.
+        delay margin, stability in every contact state); a string says why it misses, and the
+        point counts as infeasible.  An exception it raises ends the loop (the tuner's active
+        set of contact states: :func:`mmtool.tuning.tune.tune`).
+    fixed_plants : sequence of GeneralizedPlant
+        Further models whose goals do not depend on the weights (the free-air model,
+        :func:`~mmtool.tuning.synthesis.free_air_plant`), in every solve.
     jobs : int
         Worker processes for each solve's starts (``0``: one per CPU); the result does not
         depend on it (:func:`~mmtool.tuning.hinfstruct.hinfstruct`).
@@ -164,7 +170,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     def solve(w: float, runs: Sequence[tuple[Mapping[str, float] | None, int]], s: int):
         """Best of several hinfstruct runs ``(init, starts)`` at ``w``: feasible first, then gamma."""
         ws = weights.with_wco(w)
-        gps = [generalized_plant(ax, arch, ws, lag=lag) for ax in axes]
+        gps = [generalized_plant(ax, arch, ws, lag=lag) for ax in axes] + list(fixed_plants)
         best = None
         for j, (init, n_starts) in enumerate(runs):
             ctrl = controller_structure(arch, physical_signs=physical_signs, init=init)
@@ -263,8 +269,10 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
             if rejected:
                 raise InfeasibleError(
                     f"weight loop ({arch}): at every w_co,F tried down to {w_min / _TWO_PI:.4g} Hz the design "
-                    f"with gamma < 1 misses a requirement: {rejected[-1][1]}; relax it (--min-delay-margin) "
-                    f"or the weights")
+                    f"with gamma < 1 misses a requirement: {rejected[-1][1]}; relax it ("
+                    + ("--min-disk-margin" if "--min-disk-margin" in rejected[-1][1] else
+                       "--contact-states" if "unstable in" in rejected[-1][1] or "unstable at" in rejected[-1][1]
+                       else "--min-delay-margin") + ") or the weights")
             raise InfeasibleError(
                 f"weight loop ({arch}): no w_co,F down to {w_min / _TWO_PI:.4g} Hz (the lowest the "
                 f"margin {abscissa_max:g} 1/s admits: weight poles -w_co/K_lf) reaches gamma < 1 "
