@@ -50,7 +50,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..lti.lfilter import lfilter
-from .blas import one_blas_thread
+from ..lti.blas import one_blas_thread
 
 __all__ = ["NoiseModel", "COVARIANCE_METHODS"]
 
@@ -179,7 +179,7 @@ def _noise_gram(cols: Sequence[np.ndarray | None], resid: np.ndarray, n_free_sha
 
 
 def _gram(W: np.ndarray) -> np.ndarray:
-    """``W^T W`` with one BLAS thread (memory bound; :mod:`mmtool.sysid.blas`)."""
+    """``W^T W`` with one BLAS thread (memory bound; :mod:`mmtool.lti.blas`)."""
     with one_blas_thread():
         return W.T @ W
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
-from .blas import one_blas_thread
+from ..lti.blas import one_blas_thread
 from .prefilter import _bank_ss, _companion
 from .simulate import (DiscreteFilter, _hold_matrices, _siso_ss, _tf_arrays, check_intersample, discretize_ss,
                        lsim_ct)

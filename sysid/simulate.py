@@ -39,7 +39,7 @@ import scipy.linalg
 from ..errors import DataError, OptionError
 from ..lti.hold import zoh
 from ..lti.lfilter import compiled, lfilter, lfilter_sections
-from .blas import one_blas_thread
+from ..lti.blas import one_blas_thread
 
 __all__ = ["INTERSAMPLE", "DiscreteFilter", "apply_bank", "check_intersample", "discretize_ss",
            "discretize_tf", "lsim_ct"]
@@ -429,6 +429,6 @@ def lsim_ct(num, den, u, dt: float, *, intersample: str = "zoh") -> np.ndarray:
     u = np.asarray(u, dtype=float)
     if u.ndim != 1:
         raise DataError(f"lsim_ct: u must be 1-D (one input), got shape {u.shape}")
-    with one_blas_thread():  # the expm of a tiny matrix (mmtool.sysid.blas)
+    with one_blas_thread():  # the expm of a tiny matrix (mmtool.lti.blas)
         filt = discretize_tf(num, den, float(dt), intersample=intersample)
     return filt.apply(u)

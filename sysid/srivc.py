@@ -58,7 +58,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, DataError, OptionError
 from ..progress import report
-from .blas import single_blas_thread
+from ..lti.blas import single_blas_thread
 from .constraint import LinearConstraint, _constraint_basis
 from .fractional_delay import check_delay, delayed_bank, lsim_delayed
 from .covariance import COVARIANCE_METHODS, NoiseModel, _noise_gram, _sandwich

@@ -56,12 +56,16 @@ def check_consistent(out):
         assert t["arch"] == arch and t["axis"] == "x" and t["stable"]
         assert t["method"] == ("manual" if arch == "lf" else "hinf")
         bws[arch] = t["bandwidth_hz"]
-    assert bws["unified"] > bws["lf"] > bws["rb"] > 0  # the paper's ranking, even with quick settings
+        # certified in every contact state (docs/tuning.md section 10)
+        assert t["stable_all_states"] and t["contact_states"][0]["label"] == "free air"
+    # unified must hold in free air too, which costs it the paper's lead over lf (docs/tuning.md
+    # section 10); both stay well ahead of rb
+    assert min(bws["unified"], bws["lf"]) > 2 * bws["rb"] > 0
     exp = json.loads((out / "experiments.json").read_text())
     assert set(exp["results"]) == {"bandwidth", "collision_inside", "collision_outside", "trajectory"}
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert len(rows) == len(exp["table"]["rows"]) and rows[0]["metric"] == "cutoff_hz"
-    assert float(rows[0]["unified"]) > float(rows[0]["lf"]) > float(rows[0]["rb"])
+    assert min(float(rows[0]["unified"]), float(rows[0]["lf"])) > float(rows[0]["rb"])
 
 
 def check_contract(out, tmp_path):

@@ -35,7 +35,8 @@ import numpy as np
 
 from ..architectures.registry import get
 from ..architectures.spec import Architecture
-from ..errors import OptionError, PlantError
+from ..errors import PlantError
+from ..lti.blas import single_blas_thread
 from ..models import CONTACT_STATE_WORDS, AxisPlant, Environment, parse_contact_states
 
 __all__ = ["ContactState", "contact_states", "rigid_states", "RIGID_CONSEQUENCES",
@@ -377,6 +378,7 @@ def sweep_failure(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, A
     return None
 
 
+@single_blas_thread
 def certify(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], iface,
             states: Sequence[ContactState], *, disk: bool = True, sweep: bool = True,
             n_sweep: int = 49) -> Certificate:

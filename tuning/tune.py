@@ -15,6 +15,7 @@ from typing import Any, Sequence
 
 from ..architectures.registry import get
 from ..errors import InfeasibleError, OptionError
+from ..lti.blas import single_blas_thread
 from ..models import AxisPlant, Plant, RobotInterface
 from .analysis import LoopAnalysis, TuneCurves, analyse, tune_curves
 from .interface import CONTROLLER_RATE_HZ, PADE_PHASE_TOL_DEG, CommandLag, SampledInterface, pade_order, pade_phase_error_deg
@@ -24,7 +25,7 @@ from .contact import (MIN_DISK_MARGIN_WARN, Certificate, ContactState, certify, 
                       state_radius, sweep_failure)
 from .plant import plant_variants
 from .synthesis import T_FILTER_BOUNDS, free_air_plant
-from .weightloop import design_wco, weight_loop
+from .weightloop import RestartWeightLoop, design_wco, weight_loop
 from .weights import WeightSet, paper_weights
 
 __all__ = ["METHODS", "TuneResult", "tune", "tune_axes"]
@@ -229,6 +230,7 @@ class TuneResult:
         return d
 
 
+@single_blas_thread
 def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = "hinf", scaling: str = "B",
          physical_signs: bool = False, abscissa: float = -0.05, robust: bool = False,
          wco_x_hz: float | None = None, export_rate_hz: float | None = None, starts: int = 8,
@@ -297,6 +299,11 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
         result does not depend on it.
     progress : callable, optional
         Progress callback.
+
+    Notes
+    -----
+    Runs with one BLAS thread (:mod:`mmtool.lti.blas`): its matrices are tiny, and a multi-threaded
+    BLAS made each sampled-loop check of the contact states 60x slower on a loaded machine.
 
     Raises
     ------
@@ -406,6 +413,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     needs_accept = required is not None or len(tuned) > 1 or min_disk_margin is not None
     pade_err = None
     entered: list[str] = []
+    restart: dict[str, Any] = {}
     for attempt in range(3):
         while True:
             synth_axes = [st.axis(dict(checked)[lab]) for lab, st in active if not st.free]
@@ -414,10 +422,12 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
             try:
                 design = _design(ax, spec, arch, method, weights, synth_axes, fixed, physical_signs, abscissa,
                                  starts, warm_starts, seed, rel_tol, lag, shortfall if needs_accept else None,
-                                 jobs, progress)
+                                 jobs, progress, restart)
                 break
             except _EnterState as e:
                 active.append((e.label, e.state))
+                # the next loop starts at the highest point this one found feasible in every state
+                restart = {} if e.lower_hz is None else {"wco_start_hz": e.lower_hz, "start_theta": e.lower_theta}
                 entered.append(f"{e.state.label}{'' if e.label == 'nominal' else ' (' + e.label + ')'}")
                 notes.append(f"{e.why}: that contact state entered the synthesis (active set) and the weight "
                              f"loop started again")
@@ -490,8 +500,9 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
                       warnings=tuple(warnings))
 
 
-class _EnterState(Exception):
-    """A design fails a contact state that is not in the synthesis yet: the tuner adds it."""
+class _EnterState(RestartWeightLoop):
+    """A design fails a contact state that is not in the synthesis yet: the tuner adds it and starts
+    the weight loop again from the highest feasible point of the loop it ends."""
 
     def __init__(self, label: str, state: ContactState, why: str):
         super().__init__(why)
@@ -533,7 +544,7 @@ def _state_warnings(cert: Certificate, tuned: Sequence[ContactState], arch: str,
 
 
 def _design(ax, spec, arch, method, weights, synth_axes, fixed_plants, physical_signs, abscissa, starts,
-            warm_starts, seed, rel_tol, lag, shortfall, jobs, progress):
+            warm_starts, seed, rel_tol, lag, shortfall, jobs, progress, restart=None):
     """One design on the model with the command delays ``lag``: ``(gains, wco_F [rad/s] or None,
     the weights it is judged by, weight-loop history, notes)``.  ``shortfall(gains) -> None | str``
     is the delay-margin requirement (``None``: none)."""
@@ -552,7 +563,7 @@ def _design(ax, spec, arch, method, weights, synth_axes, fixed_plants, physical_
     wl = weight_loop(synth_axes, arch, weights, physical_signs=physical_signs, abscissa_max=abscissa,
                      starts=starts, warm_starts=warm_starts, seed=seed, rel_tol=rel_tol, lag=lag,
                      accept=None if shortfall is None else (lambda th: shortfall(spec.gains_from_values(th))),
-                     fixed_plants=fixed_plants, jobs=jobs, progress=progress)
+                     fixed_plants=fixed_plants, jobs=jobs, progress=progress, **(restart or {}))
     gains = spec.gains_from_values(wl.theta)
     if wl.hit_upper:
         notes.append(f"gamma < 1 up to the top of the search range ({wl.wco_F / _TWO_PI:.4g} Hz): "

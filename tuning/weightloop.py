@@ -35,7 +35,17 @@ from .hinfnorm import hinf_norm, spectral_abscissa
 from .synthesis import controller_structure, generalized_plant, synthesis_plant
 from .weights import WeightSet
 
-__all__ = ["WeightLoopResult", "weight_loop", "design_wco"]
+__all__ = ["WeightLoopResult", "weight_loop", "design_wco", "RestartWeightLoop"]
+
+
+class RestartWeightLoop(Exception):
+    """Raised by an ``accept`` callback to end the weight loop so that the caller can change the
+    problem and start again (the tuner's active set of contact states).  The weight loop sets
+    ``lower_hz`` and ``lower_theta`` to its highest feasible point so far (``None``: none), where
+    the next loop can start."""
+
+    lower_hz: float | None = None
+    lower_theta: dict[str, float] | None = None
 
 _TWO_PI = 2.0 * math.pi
 
@@ -79,8 +89,8 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 physical_signs: bool = False, abscissa_max: float = -0.05, starts: int = 8,
                 warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01,
                 wco_range_hz: tuple[float, float] = (0.01, 2000.0), wco_start_hz: float = 1.0,
-                max_iter: int = 200, lag=None, accept=None, fixed_plants: Sequence[Any] = (), jobs: int = 1,
-                progress=None) -> WeightLoopResult:
+                max_iter: int = 200, lag=None, accept=None, fixed_plants: Sequence[Any] = (),
+                start_theta: Mapping[str, float] | None = None, jobs: int = 1, progress=None) -> WeightLoopResult:
     """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bracket and secant on ``log w_co,F``).
 
     Parameters
@@ -119,6 +129,9 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     fixed_plants : sequence of GeneralizedPlant
         Further models whose goals do not depend on the weights (the free-air model,
         :func:`~mmtool.tuning.synthesis.free_air_plant`), in every solve.
+    start_theta : mapping, optional
+        A design to start the first solve from too (beside its multistart): a restarted loop's
+        previous best (:class:`RestartWeightLoop`).
     jobs : int
         Worker processes for each solve's starts (``0``: one per CPU); the result does not
         depend on it (:func:`~mmtool.tuning.hinfstruct.hinfstruct`).
@@ -188,7 +201,14 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         r = best[1]
         ok = bool(r.stable and r.margin_met)
         if ok and accept is not None and r.gamma < 1.0:
-            why = accept(dict(r.values))
+            try:
+                why = accept(dict(r.values))
+            except RestartWeightLoop as e:
+                feasible = [v for v, c in cache.items() if c[2]]
+                if feasible:
+                    e.lower_hz, e.lower_theta = max(feasible) / _TWO_PI, dict(cache[max(feasible)][1])
+                report(progress, stage, len(history), len(history))
+                raise
             if why:
                 rejected.append((w, why))
                 ok = False
@@ -246,7 +266,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     n_bisect = _search_bound(4.0, rel_tol)
     left = max(_expansions(w, w_max), _expansions(w, w_min)) + n_bisect
     report(progress, stage, 0, 1 + left)
-    g, th, feas = point(w, [(None, starts)], left=left)
+    g, th, feas = point(w, [(None, starts)] + ([(dict(start_theta), warm_starts)] if start_theta else []), left=left)
     lo = hi = None
     if feas:
         lo, hi = expand_up(w)

@@ -1,4 +1,5 @@
-"""One BLAS thread for the estimators' small or memory-bound linear algebra (:func:`one_blas_thread`).
+"""One BLAS thread for small or memory-bound linear algebra (:func:`one_blas_thread`): the
+estimators' (:mod:`mmtool.sysid`) and the tuner's sampled loops and margins (:mod:`mmtool.tuning`).
 
 The matrix exponentials, solves and Gram products here are tiny (a few states) or memory bound;
 multi-threaded OpenBLAS makes each such call up to ~1000x slower on a loaded machine.
