@@ -56,6 +56,8 @@ _API: dict[str, tuple[str, str]] = {
     "discretize": ("architectures.discrete", "discretize"),
     "tune": ("tuning.tune", "tune"),
     "tune_axes": ("tuning.tune", "tune_axes"),
+    "contact_states": ("tuning.contact", "contact_states"),
+    "certify": ("tuning.contact", "certify"),
     "closed_loop": ("tuning.loops", "closed_loop"),
     "physical_plant": ("tuning.plant", "physical_plant"),
     "hinfstruct": ("tuning.hinfstruct", "hinfstruct"),
