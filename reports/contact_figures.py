@@ -77,7 +77,7 @@ def contact_certificate(tune: Any, *, title: str | None = None) -> Figure:
         ax.set_xlabel("k_env / nominal k_env [-]  (green band: stable)")
         ax.set_ylabel("largest |z| [-]")
         ax.legend(loc="lower right", fontsize=8)
-        ax.set_title(f"stable for k_env/nominal in " + (", ".join(
+        ax.set_title("stable for k_env/nominal in " + (", ".join(
             f"[{_num(lo) / nominal:.3g}, {_num(hi) / nominal:.3g}]" for lo, hi in t.get("stable_k_env_range") or [])
             or "none of the sweep") + f"; tuned for {', '.join(t.get('tuned_contact_states') or [])}; synthesis on "
             f"{', '.join(t.get('synthesis_contact_states') or [])}", loc="left", fontsize=9)
