@@ -323,3 +323,17 @@ def test_env_from_given_k_env_without_stiffness_datasets(setup_dir):
     assert ax.k_env == 40000.0 and ax.extra["env_map"] == []
     assert "no stiffness dataset" in ax.extra["env_source"]
     assert res.results["x_flexure_low"].value("k") == pytest.approx(15e3, rel=1e-3)
+
+
+def test_setup_contact_states_reach_the_plant(setup_dir):
+    """``[setup] contact_states`` and its per-axis override are written into the plant's axes
+    (docs/tuning.md section 10), and the tuner's contact states follow them."""
+    from mmtool.tuning.contact import contact_states
+
+    text = (setup_dir / "manifest.toml").read_text()
+    m = setup_dir / "contact.toml"
+    m.write_text(text.replace("[setup]\n", "[setup]\ncontact_states = \"free,2\"\n", 1).split("[[expect]]")[0])
+    ax = identify_manifest(m).plant.axis("x")
+    assert ax.extra["contact_states"] == ["free", 2.0]
+    assert [s.label for s in contact_states(ax, "x")] == ["free air", "nominal", "2 x"]
+    assert "contact_states" in ax.to_dict() and ax.to_dict()["contact_states"] == ["free", 2.0]

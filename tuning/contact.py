@@ -40,7 +40,7 @@ from ..lti.blas import single_blas_thread
 from ..models import CONTACT_STATE_WORDS, AxisPlant, Environment, parse_contact_states
 
 __all__ = ["ContactState", "contact_states", "rigid_states", "RIGID_CONSEQUENCES",
-           "StateCertificate", "Certificate", "certify", "state_failure", "SOFT_FACTOR", "STIFF_FACTOR",
+           "rigid_consequence", "CONTROLLER_STATE", "StateCertificate", "Certificate", "certify", "state_failure", "SOFT_FACTOR", "STIFF_FACTOR",
            "WALL_FACTOR", "LATERAL_AXES", "state_radius", "SWEEP_MAX_FACTOR", "REQUIRED_SWEEP_MAX_FACTOR",
            "REQUIRED_SWEEP_N", "sweep_failure", "MIN_DISK_MARGIN_WARN", "DEFAULT_CONTACT_STATES",
            "FREE_AIR_SENSITIVITY_PEAK"]
@@ -89,6 +89,10 @@ RIGID_CONSEQUENCES = {
     "xa": ("the micro's active side: its force loop has nothing to push against, so a force command in "
            "free air drives it into its end stop (and the macro, which follows the micro, with it)"),
 }
+
+
+#: Prefix of a controller state in :func:`rigid_states` (``"K0"``: the first state of ``Ak``).
+CONTROLLER_STATE = "K"
 
 
 @dataclass(frozen=True)
@@ -187,6 +191,16 @@ def contact_states(ax: AxisPlant, axis: str = "x", spec: str | Sequence[Any] | N
     return tuple(sorted(seen.values(), key=lambda s: s.k_env))
 
 
+def rigid_consequence(state: str) -> str:
+    """What a rigid-body mode of :func:`rigid_states` means (:data:`RIGID_CONSEQUENCES`)."""
+    if state in RIGID_CONSEQUENCES:
+        return RIGID_CONSEQUENCES[state]
+    if state.startswith(CONTROLLER_STATE) and state[len(CONTROLLER_STATE):].isdigit():
+        return ("an integrator of the controller outside every feedback path: in free air it integrates the "
+                "force command, so its command ramps until contact")
+    return "a pure integrator outside every feedback path"
+
+
 def rigid_states(A: np.ndarray, B: np.ndarray, Cy: np.ndarray, Dy_u: np.ndarray | None,
                  K: tuple[np.ndarray, ...], names: Sequence[str]) -> tuple[str, ...]:
     """Plant states that are pure integrators outside every feedback path of the closed loop.
@@ -208,6 +222,13 @@ def rigid_states(A: np.ndarray, B: np.ndarray, Cy: np.ndarray, Dy_u: np.ndarray 
         The controller's ``(Ak, Bk, Ck, Dk)`` (measurements -> commands).
     names : sequence of str
         The plant states' names.
+
+    Returns
+    -------
+    tuple of str
+        The plant states by name, then the controller's by ``"K<j>"`` (:data:`CONTROLLER_STATE`,
+        ``j`` its index in ``Ak``: e.g. an integrator of the force error, which in free air
+        integrates a constant).
     """
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
@@ -228,7 +249,9 @@ def rigid_states(A: np.ndarray, B: np.ndarray, Cy: np.ndarray, Dy_u: np.ndarray 
     G[iu:, :n] = (B != 0).T
     _, comp = connected_components(csr_matrix(G), directed=True, connection="strong")
     sizes = np.bincount(comp)
-    return tuple(names[i] for i in range(n) if sizes[comp[i]] == 1 and A[i, i] == 0.0)
+    plant = [names[i] for i in range(n) if sizes[comp[i]] == 1 and A[i, i] == 0.0]
+    ctrl = [f"{CONTROLLER_STATE}{j}" for j in range(nk) if sizes[comp[n + j]] == 1 and Ak[j, j] == 0.0]
+    return tuple(plant + ctrl)
 
 
 @dataclass(frozen=True)
@@ -268,8 +291,7 @@ class StateCertificate:
         d.update({"stable": self.stable, "spectral_radius": self.spectral_radius,
                   "margins": self.margins.to_dict()})
         if self.rigid_modes:
-            d["rigid_modes"] = [{"state": s, "z": 1.0, "consequence": RIGID_CONSEQUENCES.get(s, "a pure integrator "
-                                 "outside every feedback path")} for s in self.rigid_modes]
+            d["rigid_modes"] = [{"state": s, "z": 1.0, "consequence": rigid_consequence(s)} for s in self.rigid_modes]
         return d
 
 

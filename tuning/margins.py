@@ -206,7 +206,7 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     interface : SampledInterface
         Controller period and robot interface.
     """
-    from .contact import rigid_states
+    from .contact import CONTROLLER_STATE, rigid_states
 
     spec = get(arch)
     T = interface.controller_period
@@ -222,6 +222,8 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
     if rigid:
         keep = [i for i, n in enumerate(pp.states) if n not in rigid]
         Ac, Bc, Cy = Ac[np.ix_(keep, keep)], Bc[keep], Cy[:, keep]
+        kk = [j for j in range(Ak.shape[0]) if f"{CONTROLLER_STATE}{j}" not in rigid]
+        Ak, Bk, Ck = Ak[np.ix_(kk, kk)], Bk[kk], Ck[:, kk]
     Ap, Bp = zoh(Ac, Bc, T)
     npl, nu = Ap.shape[0], len(cmds)
     # the macro command's latency and hold: a shift register of the last L commands

@@ -145,6 +145,9 @@ def free_air_plant(axis: AxisPlant, arch: str | Architecture, *, lag=None):
     Returns
     -------
     GeneralizedPlant or None
+        ``None`` also when the controller itself has a rigid-body mode in free air (an integrator
+        of the force error alone): the synthesis cannot exempt a pole of the controller from its
+        abscissa margin, so free air is certified (the mode reported) but not synthesized.
     """
     from dataclasses import replace
 
@@ -161,6 +164,8 @@ def free_air_plant(axis: AxisPlant, arch: str | Architecture, *, lag=None):
     Cy, Dy = pp.signal_rows(spec.measurements)
     generic = {g.name: (0.01 if g.kind == "time" else 1.0) for g in spec.gains}
     rigid = rigid_states(pp.A, pp.B[:, ucols], Cy, None, spec.matrices(generic), pp.states)
+    if any(r not in pp.states for r in rigid):  # a controller integrator the synthesis cannot exempt
+        return None
     keep = [i for i, n in enumerate(pp.states) if n not in rigid]
     A = pp.A[np.ix_(keep, keep)]
     B1 = pp.B[keep][:, [xcol]] * axis.rom_m
