@@ -811,7 +811,8 @@ def hinfstruct_cmd(
 # ---- experiments and report ----------------------------------------------------------
 
 
-_EXPERIMENT_KINDS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "gear", "board", "all")
+_EXPERIMENT_KINDS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "gear", "board", "free-air-hold",
+                     "free-air-step", "all")
 
 
 def _fmt_cell(v: Any, unit: str) -> str:
@@ -822,10 +823,29 @@ def _fmt_cell(v: Any, unit: str) -> str:
     return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
 
 
+def _free_air_line(fa: Any) -> str:
+    """One line per architecture of a free-air result: per axis the end stop (when first reached
+    in some run), and for the step the time into the band or why not (first run)."""
+    parts = []
+    for a, r in fa.axes.items():
+        stop = [x.t_end_stop for x in r.runs if x.t_end_stop is not None]
+        p = f"{a}: |xp| <= {max(x.max_xp for x in r.runs) * 1e3:.3g} mm, " + (
+            f"end stop in {len(stop)} of {len(r.runs)} runs (first at {min(stop):.3g} s)" if stop else "no end stop")
+        if fa.experiment == "free-air-step":
+            x0 = r.runs[0]
+            p += f", in band after {x0.t_band:.3g} s" if x0.t_band is not None else f", never in band: {x0.reason}"
+        div = [x.t_diverged for x in r.runs if x.t_diverged is not None]
+        if div:
+            p += f", diverged in {len(div)} runs (first at {min(div):.3g} s)"
+        parts.append(p)
+    return f"{fa.experiment} {fa.arch}: " + "; ".join(parts)
+
+
 @app.command("experiment")
 @handled
 def experiment_cmd(
-    kind: str = typer.Argument(..., help="bandwidth | collision | trajectory | peg-in-hole | gear | board | all."),
+    kind: str = typer.Argument(..., help="bandwidth | collision | trajectory | peg-in-hole | gear | board | "
+                               "free-air-hold | free-air-step | all."),
     plant_file: Path = typer.Argument(..., metavar="PLANT.json", help="Plant JSON (the emulated axes)."),
     gains_files: list[Path] = typer.Argument(..., metavar="GAINS.json...",
                                              help="One tune JSON per architecture (mmtool tune --json)."),
@@ -833,11 +853,12 @@ def experiment_cmd(
     csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write the comparison table as CSV here "
                                            "(default for 'all': the --json path with suffix .csv)."),
     axis: str = typer.Option("x", "--axis", help="Axis of bandwidth/collision/trajectory (the assembly tasks "
-                             "peg-in-hole, gear, board use x, y and z)."),
+                             "peg-in-hole, gear, board use x, y and z; free-air-hold and free-air-step run on "
+                             "this axis and every other one with gains)."),
     seed: int = typer.Option(0, "--seed", help="First noise seed; repetition i uses seed + i."),
     runs: Optional[int] = typer.Option(None, "--runs", help="Repetitions of every experiment (default: the "
                                        "paper's: collision 10, trajectory 5, peg-in-hole 10, gear 3, board 3, "
-                                       "bandwidth 3)."),
+                                       "bandwidth 3; free-air-hold and free-air-step 3)."),
     friction: Optional[float] = typer.Option(None, "--friction", metavar="MU",
                                              help="Coulomb friction coefficient tool/part of the assembly tasks "
                                                   "(default 0.3)."),
@@ -899,6 +920,9 @@ def experiment_cmd(
         pp = " / ".join(_fmt_cell(r.paper.get(a), r.unit) for a in PAPER_NAMES)
         echo(f"{r.experiment:18s} {r.label + ' [' + r.unit + ']':28s} {v[0]:>9s} {v[1]:>9s} {v[2]:>9s}   "
              f"{im[0]:>7s} {im[1]:>7s}   {pp}")
+    for kind_fa in ("free-air-hold", "free-air-step"):
+        for arch, fa in out["results"].get(kind_fa, {}).items():
+            echo(_free_air_line(fa))
     for arch, b in out["results"].get("bandwidth", {}).items():
         fr = b.frf_cutoff_hz.mean
         echo(f"bandwidth {arch}: model order {b.order[0]}/{b.order[1]} (first run), -3 dB "

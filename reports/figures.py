@@ -36,8 +36,8 @@ __all__ = [
     "identification_time_series", "identification_bode", "cutoff_boxplots", "stiffness_map",
     "parameter_table", "tuning_weights", "tuning_table", "force_bode", "step_responses",
     "bandwidth_experiment_figure", "experiment_runs_figure", "experiment_traces_figure", "assembly_figure",
-    "comparison_table_figure", "text_page", "table_figure", "NO_MARGINS", "interface_table",
-    "margins_nyquist", "disk_margin_circle", "required_delay_margin",
+    "comparison_table_figure", "comparison_table_pages", "COMPARISON_ROWS_PER_PAGE", "text_page", "table_figure", "NO_MARGINS", "interface_table",
+    "margins_nyquist", "disk_margin_circle", "required_delay_margin", "free_air_figure", "TRANSITIONS_NOTE",
 ]
 
 #: Page size of every figure [in]: A4 landscape.
@@ -889,11 +889,25 @@ def _fmt_val(v: Any, unit: str) -> str:
     return f"{v:.3g}"
 
 
-def comparison_table_figure(table: Any, *, title: str | None = None) -> Figure:
+#: Rows of the comparison table per report page (a longer table continues on further pages).
+COMPARISON_ROWS_PER_PAGE = 25
+
+
+def comparison_table_pages(table: Any) -> int:
+    """How many pages :func:`comparison_table_figure` needs for ``table``."""
+    n = len((as_dict(table) or {}).get("rows", []))
+    return max(1, -(-n // COMPARISON_ROWS_PER_PAGE))
+
+
+def comparison_table_figure(table: Any, *, title: str | None = None, page: int = 0) -> Figure:
     """The paper's overall comparison, emulated: values per architecture, unified's relative
-    improvement over lf and rb [%], and the paper's values beside them."""
+    improvement over lf and rb [%], and the paper's values beside them; page ``page`` of
+    :func:`comparison_table_pages` (:data:`COMPARISON_ROWS_PER_PAGE` rows each)."""
     d = as_dict(table) or {}
-    rows_in = d.get("rows", [])
+    n = COMPARISON_ROWS_PER_PAGE
+    rows_in = d.get("rows", [])[page * n:(page + 1) * n]
+    if page and title is None:
+        title = f"Overall comparison (emulated), continued ({page + 1} of {comparison_table_pages(d)})"
     rows = []
     for r in rows_in:
         unit = r.get("unit", "")
@@ -1290,6 +1304,115 @@ def assembly_figure(experiments: Any, task: str, *, title: str | None = None) ->
                  f"offset of the opening: disc r = {_num(st.get('offset_max')) * 1e3:g} mm"]
         if "transfer_s" in st:
             lines.append(f"totals add a fixed transfer {_num(st.get('transfer_s')):g} s")
+        rms = [(a, (res[a].get("summary") or {}).get("lateral_rms") or {},
+                (res[a].get("summary") or {}).get("lateral_rms_engaged") or {}) for a in archs]
+        if any(w for _, w, _ in rms):
+            lines.append("lateral force RMS, whole run / after entering")
+            lines.append("the first opening (mean over the runs):")
+            lines += [f"  {a}: {_fmt_val(w.get('mean'), 'N')} / {_fmt_val(e.get('mean'), 'N')} N" for a, w, e in rms]
         ax.text(0.0, 1.0, "\n".join(lines), va="top", ha="left", fontsize=8, transform=ax.transAxes)
         ax.set_axis_off()
+    return fig
+
+
+# --------------------------------------------------------------------------- free air
+
+#: What the frozen contact-state certificates cannot say, and which experiments can (issue 21).
+TRANSITIONS_NOTE = ("Certifying each contact state frozen (free air, contact) says nothing about switching between "
+                    "them (impact, stick and slip): the collision, free-air and assembly experiments are the "
+                    "evidence for the transitions.")
+
+
+def _free_air_axis(kind: str, r: Mapping[str, Any]) -> str:
+    """A few words on one axis of a free-air result (the JSON keeps the full reason)."""
+    runs = r.get("runs") or []
+    if not runs:
+        return "-"
+    stops = [_num(x.get("t_end_stop")) for x in runs if x.get("t_end_stop") is not None]
+    div = [_num(x.get("t_diverged")) for x in runs if x.get("t_diverged") is not None]
+    txt = f"|xp| {max(_num(x.get('max_xp')) for x in runs) * 1e3:.3g} mm"
+    txt += f", end stop {len(stops)}/{len(runs)} (first {min(stops):.3g} s)" if stops else ", no end stop"
+    if div:
+        txt += f", diverged {len(div)}/{len(runs)} (first {min(div):.3g} s)"
+    travel = max(_num(x.get("max_travel")) for x in runs)
+    if kind == "free-air-step":
+        x0 = runs[0]
+        if x0.get("t_band") is not None:
+            txt += f", in band {_num(x0.get('t_band')):.3g} s (overshoot {_num(x0.get('overshoot')):.0%})"
+        elif "does not read xp" in str(x0.get("reason")):
+            txt += ", no xp path"
+        else:
+            e, st = _num(x0.get("final_error")), _num(x0.get("step"))
+            txt += f", never in band (xp at the end {(e + st) * 1e3:.2g} mm)"
+        txt += f", tool travel {travel * 1e3:.3g} mm"
+    elif travel > 1e-3:
+        txt += f", tool travel {travel * 1e3:.3g} mm"
+    return txt
+
+
+def free_air_figure(experiments: Any, *, title: str | None = None) -> Figure:
+    """The free-air experiments (``docs/experiments.md``, "Free air"): per axis the first run's
+    measured ``xp`` of the hold (``xp_des = 0``) and of the centring step, every architecture,
+    with the micro's range of motion and the step's band; below, per architecture and axis,
+    the largest ``|xp|``, the end stops, the tool's travel and the step's time into the band or
+    why it never got there."""
+    res = _experiment_results(experiments)
+    kinds = [k for k in ("free-air-hold", "free-air-step") if res.get(k)]
+    with rc_context(STYLE):
+        fig = _figure(title or "Free air (no contact, F_des = 0): hold at xp_des = 0 and a 1 mm centring step")
+        if not kinds:
+            _empty_note(fig.add_subplot(), "no free-air results")
+            return fig
+        axes: list[str] = []
+        for k in kinds:
+            for r in res[k].values():
+                axes += [a for a in (r.get("axes") or {}) if a not in axes]
+        axes = axes[:3]
+        gs = fig.add_gridspec(len(axes) + 1, 2, height_ratios=[1.0] * len(axes) + [1.3])
+        for j, k in enumerate(("free-air-hold", "free-air-step")):
+            per = res.get(k) or {}
+            for i, axn in enumerate(axes):
+                ax = fig.add_subplot(gs[i, j])
+                rom, step, band = math.nan, 0.0, 0.02
+                for a in _ordered(per):
+                    r = (per[a].get("axes") or {}).get(axn) or {}
+                    tr = r.get("trace") or {}
+                    t = np.asarray(tr.get("t") or [], dtype=float)
+                    xp = np.asarray(tr.get("xp") or [], dtype=float)
+                    rom = _num(r.get("rom_m"), rom)
+                    step, band = _num(per[a].get("step"), 0.0), _num(per[a].get("band"), 0.02)
+                    if t.size and t.size == xp.size:
+                        ax.plot(t, xp * 1e3, color=_arch_color(a), lw=0.8, label=a)
+                    runs = r.get("runs") or []
+                    ts = runs[0].get("t_end_stop") if runs else None
+                    if ts is not None:
+                        ax.axvline(_num(ts), color=_arch_color(a), lw=0.6, ls=":")
+                if math.isfinite(rom):
+                    for sgn in (-1, 1):
+                        ax.axhline(sgn * rom * 1e3, color="0.4", lw=0.7, ls="--")
+                if step:
+                    ax.axhspan((step - band * abs(step)) * 1e3, (step + band * abs(step)) * 1e3, color="0.8",
+                               alpha=0.6, lw=0)
+                if not per:
+                    _empty_note(ax, f"{k} not run")
+                ax.set_ylabel(f"{axn}: xp [mm]")
+                if i == 0:
+                    ax.set_title("hold, xp_des = 0" if k == "free-air-hold" else
+                                 f"centring step, xp_des = {step * 1e3:g} mm (grey: {band:.0%} band)", fontsize=9)
+                    if per:
+                        ax.legend(loc="upper right")
+                if i == len(axes) - 1:
+                    ax.set_xlabel("t [s] (first run, measured)")
+        ax = fig.add_subplot(gs[len(axes), :])
+        ax.set_axis_off()
+        lines = []
+        for k in kinds:
+            for a in _ordered(res[k]):
+                per_axis = res[k][a].get("axes") or {}
+                lines.append(f"{'hold' if k == 'free-air-hold' else 'step'} {a}: "
+                             + "; ".join(f"{axn}: {_free_air_axis(k, r)}" for axn, r in per_axis.items()))
+        lines.append("Dashed: the micro's end stops (range of motion of the active side; xp, the passive side, "
+                     "adds the flexure's deflection); dotted: the first run's first end stop.  Reasons in full: "
+                     "the experiments JSON (runs[].reason).")
+        _notes(ax, lines + [TRANSITIONS_NOTE], width=180, y=1.0)
     return fig

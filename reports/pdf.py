@@ -42,7 +42,9 @@ without them, an older mmtool's, gets a note on the title page and no time-serie
 pages); the experiments' time-series page shows the first run of each collision and trajectory experiment as the experiments JSON stores it (the
 ``trace`` of each result); a file without traces (an older mmtool's) is named on the title
 page instead.  Each assembly task (peg-in-hole, gear, board) has a page: the first run's 3-D
-tool-tip path, its forces per axis and every run's task time.
+tool-tip path, its forces per axis, every run's task time and the lateral force RMS.  The
+free-air experiments (hold and centring step) have one page: the first run's ``xp`` per axis
+and architecture, the end stops, and why a step never reached its band.
 
 The tuning pages draw the ``curves`` each tune JSON stores (``F_des -> F`` Bode, channel
 responses with their weights' bounds, the 20 N step; :func:`mmtool.tuning.analysis.tune_curves`);
@@ -68,7 +70,7 @@ from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
-                      experiment_traces_figure, assembly_figure, force_bode, identification_bode, identification_residuals,
+                      experiment_traces_figure, assembly_figure, free_air_figure, comparison_table_pages, force_bode, identification_bode, identification_residuals,
                       identification_time_series, interface_table, margins_nyquist, parameter_table,
                       required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
                       tuning_weights)
@@ -510,8 +512,12 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         for task in ("peg-in-hole", "gear", "board"):
             if task in res:
                 add(f"experiments: {task}", assembly_figure, exd, task)
+        if any(k in res for k in ("free-air-hold", "free-air-step")):
+            add("experiments: free air", free_air_figure, exd)
         if exd.get("table"):
             add("comparison table", comparison_table_figure, exd["table"])
+            for pg in range(1, comparison_table_pages(exd["table"])):
+                add(f"comparison table ({pg + 1})", comparison_table_figure, exd["table"], page=pg)
         elif not res:
             missing.append("the experiments file has no results")
     title_fig = text_page(title, _title_lines(plant, identify, tunes, experiments, sources, missing),

@@ -26,7 +26,8 @@ from ..assembly.geometry import Part, board_part, gear_part, peg_hole_part
 from ..plant import EmulatorConfig
 from .common import DEFAULT_CONFIG, Summary, check_positive, noise_seeds
 
-__all__ = ["TASKS", "TRACE_DT", "DEFAULT_SPIRAL", "TRANSFER_S", "AssemblyRun", "AssemblyResult",
+__all__ = ["TASKS", "TRACE_DT", "DEFAULT_SPIRAL", "TRANSFER_S", "AssemblyRun", "AssemblyResult", "entered_depth",
+           "lateral_force_rms",
            "peg_in_hole_experiment", "gear_experiment", "board_experiment", "assembly_experiment"]
 
 #: The tasks (``mmtool experiment peg-in-hole|gear|board``).
@@ -48,13 +49,22 @@ TRANSFER_S = {"gear": round((63.5 - 24.5 + 85.1 - 47.0 + 138.5 - 99.0) / 3, 2),
 class AssemblyRun:
     """One repetition of a task: per installed part its offset [m], engagement and insertion
     times [s] (``None``: not within the time limit); ``t_task`` [s] the force-controlled time
-    (sum over the parts, ``None`` if any was not inserted)."""
+    (sum over the parts, ``None`` if any was not inserted).
+
+    Lateral forces (:func:`lateral_force_rms`, docs/experiments.md): ``t_entered`` [s] per part,
+    when the tool entered the part's first opening (the engagement the lateral metric starts
+    from); ``lateral_rms`` [N] the RMS of ``|(F_x, F_y)|`` over every sample of every part,
+    ``lateral_rms_engaged`` [N] over the samples from each part's ``t_entered`` on (``None``: no
+    part was entered)."""
 
     seed: int
     offsets: tuple[tuple[float, float], ...]
     t_engage: tuple[float | None, ...]
     t_insert: tuple[float | None, ...]
     max_force: tuple[float, float, float]
+    t_entered: tuple[float | None, ...] = ()
+    lateral_rms: float | None = None
+    lateral_rms_engaged: float | None = None
 
     @property
     def inserted(self) -> bool:
@@ -67,7 +77,8 @@ class AssemblyRun:
     def to_dict(self) -> dict[str, Any]:
         return {"seed": self.seed, "offsets": [list(o) for o in self.offsets], "t_engage": list(self.t_engage),
                 "t_insert": list(self.t_insert), "t_task": self.t_task, "inserted": self.inserted,
-                "max_force": list(self.max_force)}
+                "max_force": list(self.max_force), "t_entered": list(self.t_entered),
+                "lateral_rms": self.lateral_rms, "lateral_rms_engaged": self.lateral_rms_engaged}
 
 
 @dataclass(frozen=True)
@@ -115,6 +126,44 @@ def _trace(recs: list[AssemblyRecord], dt: float) -> dict[str, tuple[float, ...]
     return {k: tuple(v) for k, v in cols.items()}
 
 
+def entered_depth(part: Part) -> float:
+    """Depth [m] at which the tool has entered the part's first opening: ``catch_depth`` past its
+    chamfer (the peg in the hole, the gear's bore on the shaft, the board's holes on the pins)."""
+    st = part.stages[0]
+    return part.tops[0] + (st.chamfer if st.snap_force is None else 0.0) + part.catch_depth
+
+
+def lateral_force_rms(recs: list[AssemblyRecord],
+                      parts: list[Part]) -> tuple[tuple[float | None, ...], float | None, float | None]:
+    """Lateral force metrics of one repetition's part runs (docs/experiments.md, "Assembly tasks").
+
+    Returns ``t_entered`` per part (first sample with the tip :func:`entered_depth` deep [s],
+    ``None``: never), the RMS of the lateral force magnitude ``sqrt(F_x^2 + F_y^2)`` (the true
+    contact force) over all samples of all parts [N], and over the samples from each part's
+    ``t_entered`` to the end of its run (``None`` when no part was entered) [N]."""
+    t_in: list[float | None] = []
+    all_sq, eng_sq = [], []
+    for rec, part in zip(recs, parts):
+        sq = rec.force[:, 0] ** 2 + rec.force[:, 1] ** 2
+        all_sq.append(sq)
+        hit = rec.tip[:, 2] >= entered_depth(part)
+        if hit.any():
+            k = int(np.argmax(hit))
+            t_in.append(float(rec.t[k]))
+            eng_sq.append(sq[k:])
+        else:
+            t_in.append(None)
+    cat = np.concatenate(all_sq) if all_sq else np.zeros(0)
+    rms_all = float(np.sqrt(np.mean(cat))) if cat.size else None
+    eng = np.concatenate(eng_sq) if eng_sq else np.zeros(0)
+    return tuple(t_in), rms_all, (float(np.sqrt(np.mean(eng))) if eng.size else None)
+
+
+def _lateral_summary(out: list[AssemblyRun]) -> dict[str, Summary]:
+    return {"lateral_rms": Summary.of([r.lateral_rms for r in out]),
+            "lateral_rms_engaged": Summary.of([r.lateral_rms_engaged for r in out])}
+
+
 def _gains_per_axis(gains: Mapping[str, Any]) -> Mapping[str, Mapping[str, Any]]:
     """``{axis: gains}``; a flat gains dict applies to every axis."""
     if all(a in gains and isinstance(gains[a], Mapping) for a in AXES):
@@ -136,7 +185,7 @@ def _run_parts(task: str, plants: Mapping[str, AxisPlant], arch: str, gains, par
         report(progress, f"{task} {arch}", i, len(seeds))
         rng = np.random.default_rng(s)
         parts: list[tuple[Part, tuple[float, float]]] = parts_of(rng)
-        eng, ins, offs = [], [], []
+        eng, ins, offs, recs = [], [], [], []
         fmax = np.zeros(3)
         for j, (part, off) in enumerate(parts):
             if j == 0 and i == 0:
@@ -155,10 +204,13 @@ def _run_parts(task: str, plants: Mapping[str, AxisPlant], arch: str, gains, par
             ins.append(rec.t_insert)
             offs.append(off)
             fmax = np.maximum(fmax, np.max(np.abs(rec.force), axis=0))
+            recs.append(rec)
             if i == 0:
                 first.append(rec)
+        t_in, rms_all, rms_eng = lateral_force_rms(recs, [p for p, _ in parts])
         out.append(AssemblyRun(seed=s, offsets=tuple(offs), t_engage=tuple(eng), t_insert=tuple(ins),
-                               max_force=tuple(float(v) for v in fmax)))
+                               max_force=tuple(float(v) for v in fmax), t_entered=t_in, lateral_rms=rms_all,
+                               lateral_rms_engaged=rms_eng))
     report(progress, f"{task} {arch}", len(seeds), len(seeds))
     settings.update({"F_des": F_des, "mu": mu, "spiral": spiral.to_dict(), "timeout": timeout,
                      "search_by": "micro xp_des" if _micro_search(arch) else "robot set-point",
@@ -242,7 +294,7 @@ def peg_in_hole_experiment(plants: Mapping[str, AxisPlant], arch: str, gains: Ma
     summary = {"t_insert": Summary.of([r.t_insert[0] for r in out]),
                "t_engage": Summary.of([r.t_engage[0] for r in out]),
                "inserted": Summary(float(sum(r.inserted for r in out)), None, len(out), 0),
-               "max_force_z": Summary.of([r.max_force[2] for r in out])}
+               "max_force_z": Summary.of([r.max_force[2] for r in out]), **_lateral_summary(out)}
     return AssemblyResult("peg-in-hole", arch, tuple(out), summary, _trace(first, (config or DEFAULT_CONFIG).dt),
                           settings)
 
@@ -293,7 +345,7 @@ def gear_experiment(plants: Mapping[str, AxisPlant], arch: str, gains: Mapping[s
                "t_gear1_best": Summary(None if best is None else best.t_insert[0], None, len(done), len(out) - len(done)),
                "t_gear2_best": Summary(None if best is None else best.t_insert[1], None, len(done), len(out) - len(done)),
                "t_total_best": Summary(None if best is None else best.t_task + TRANSFER_S["gear"], None, len(done),
-                                       len(out) - len(done))}
+                                       len(out) - len(done)), **_lateral_summary(out)}
     return AssemblyResult("gear", arch, tuple(out), summary, _trace(first, (config or DEFAULT_CONFIG).dt), settings)
 
 
@@ -345,7 +397,7 @@ def board_experiment(plants: Mapping[str, AxisPlant], arch: str, gains: Mapping[
                "inserted": Summary(float(len(done)), None, len(out), 0),
                "t_board_best": Summary(best, None, len(done), len(out) - len(done)),
                "t_total_best": Summary(None if best is None else best + TRANSFER_S["board"], None, len(done),
-                                       len(out) - len(done))}
+                                       len(out) - len(done)), **_lateral_summary(out)}
     return AssemblyResult("board", arch, tuple(out), summary, _trace(first, (config or DEFAULT_CONFIG).dt), settings)
 
 

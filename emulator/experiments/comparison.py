@@ -46,6 +46,15 @@ for _k in ("collision_inside", "collision_outside"):
 #: Extra rows of mmtool: how many runs of each assembly task were inserted within the time limit.
 for _k in ("peg-in-hole", "gear", "board"):
     PAPER[(_k, "inserted")] = dict(_NONE)
+#: Extra rows of mmtool: the assembly tasks' lateral forces (whole run, and after the tool entered
+#: the part's first opening) and the free-air experiments (docs/experiments.md, "Free air").
+for _k in ("peg-in-hole", "gear", "board"):
+    PAPER[(_k, "lateral_rms")] = dict(_NONE)
+    PAPER[(_k, "lateral_rms_engaged")] = dict(_NONE)
+for _m in ("max_xp", "end_stop_runs", "t_end_stop", "end_stop_axes"):
+    PAPER[("free-air-hold", _m)] = dict(_NONE)
+for _m in ("t_band", "max_travel"):
+    PAPER[("free-air-step", _m)] = dict(_NONE)
 
 #: Rows of the table: (experiment key, metric, label, unit, higher is better).
 _ROWS = (
@@ -74,6 +83,18 @@ _ROWS = (
     ("peg-in-hole", "inserted", "runs inserted (mmtool)", "-", True),
     ("gear", "inserted", "runs inserted (mmtool)", "-", True),
     ("board", "inserted", "runs inserted (mmtool)", "-", True),
+    ("peg-in-hole", "lateral_rms", "lateral RMS (mmtool)", "N", False),
+    ("peg-in-hole", "lateral_rms_engaged", "lateral RMS engaged (mmtool)", "N", False),
+    ("gear", "lateral_rms", "lateral RMS (mmtool)", "N", False),
+    ("gear", "lateral_rms_engaged", "lateral RMS engaged (mmtool)", "N", False),
+    ("board", "lateral_rms", "lateral RMS (mmtool)", "N", False),
+    ("board", "lateral_rms_engaged", "lateral RMS engaged (mmtool)", "N", False),
+    ("free-air-hold", "max_xp", "largest |xp| (mmtool)", "m", False),
+    ("free-air-hold", "end_stop_runs", "runs at an end stop (mmtool)", "-", False),
+    ("free-air-hold", "t_end_stop", "end stop reached (mmtool)", "s", True),
+    ("free-air-hold", "end_stop_axes", "axes at an end stop (mmtool)", "-", False),
+    ("free-air-step", "t_band", "xp in 2 % band (mmtool)", "s", False),
+    ("free-air-step", "max_travel", "tool travel (mmtool)", "m", False),
 )
 
 
@@ -155,8 +176,9 @@ def comparison_table(results: Mapping[str, Mapping[str, Any]]) -> ComparisonTabl
     ----------
     results : mapping
         ``results[key][arch]`` with ``key`` one of ``"bandwidth"``, ``"collision_inside"``,
-        ``"collision_outside"``, ``"trajectory"``, ``"peg-in-hole"``, ``"gear"``, ``"board"`` and the result objects of
-        the experiment functions; missing entries give empty cells.
+        ``"collision_outside"``, ``"trajectory"``, ``"peg-in-hole"``, ``"gear"``, ``"board"``,
+        ``"free-air-hold"``, ``"free-air-step"`` and the result objects of the experiment
+        functions; missing entries give empty cells.
     """
     rows = []
     for key, metric, label, unit, hib in _ROWS:

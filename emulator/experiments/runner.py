@@ -14,15 +14,19 @@ from .bandwidth import bandwidth_experiment
 from .collision import collision_experiment
 from .assembly import TASKS, assembly_experiment
 from .comparison import comparison_table
+from .free_air import FREE_AIR, free_air_experiment
 from .trajectory import trajectory_experiment
 
 __all__ = ["EXPERIMENTS", "PAPER_RUNS", "run_experiments"]
 
 #: The experiments :func:`run_experiments` knows (``mmtool experiment KIND``).
-EXPERIMENTS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "gear", "board")
+EXPERIMENTS = ("bandwidth", "collision", "trajectory", "peg-in-hole", "gear", "board", "free-air-hold",
+               "free-air-step")
 
-#: Paper repetitions per experiment (the chirp's are not stated: mmtool uses 3).
-PAPER_RUNS = {"bandwidth": 3, "collision": 10, "trajectory": 5, "peg-in-hole": 10, "gear": 3, "board": 3}
+#: Paper repetitions per experiment (the chirp's are not stated: mmtool uses 3; the free-air
+#: experiments are mmtool's own: 3).
+PAPER_RUNS = {"bandwidth": 3, "collision": 10, "trajectory": 5, "peg-in-hole": 10, "gear": 3, "board": 3,
+              "free-air-hold": 3, "free-air-step": 3}
 
 
 def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping[str, Mapping[str, Any]]], *,
@@ -35,7 +39,8 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
     ----------
     plants : mapping
         Axis plants by axis name (``axis`` for bandwidth/collision/trajectory; x, y and z for
-        the assembly tasks peg-in-hole, gear and board).
+        the assembly tasks peg-in-hole, gear and board; the free-air experiments run on
+        ``axis`` and every other axis of ``plants`` the architecture has gains for).
     gains : mapping
         ``gains[arch][axis]`` gains dicts (contract keys).
     kinds : sequence of str
@@ -44,7 +49,7 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
         Repetitions of every experiment (default: :data:`PAPER_RUNS`).
     quick : bool
         Shortened runs for smoke tests (chirp 20 s, collision 2 s / 4 s, one trajectory cycle,
-        assembly time limit 20 s).
+        assembly time limit 20 s, free air 5 s).
     friction : float, optional
         Coulomb friction coefficient of the assembly tasks (default
         :data:`mmtool.emulator.assembly.emulator3.DEFAULT_FRICTION`).
@@ -79,6 +84,11 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
                     p, arch, g, gap=2e-3, duration=2.0 if quick else None, **kw)
                 res.setdefault("collision_outside", {})[arch] = collision_experiment(
                     p, arch, g, gap=10e-3, duration=4.0 if quick else None, **kw)
+            elif k in FREE_AIR:
+                fa = [axis] + [a for a in plants if a != axis and a in per_axis]
+                res.setdefault(k, {})[arch] = free_air_experiment(
+                    k, {a: plants[a] for a in fa}, arch, {a: per_axis[a] for a in fa}, axis=axis,
+                    duration=5.0 if quick else 10.0, **kw)
             elif k == "trajectory":
                 res.setdefault("trajectory", {})[arch] = trajectory_experiment(
                     p, arch, g, cycles=1 if quick else 2, **kw)
