@@ -30,7 +30,8 @@ Choices (stated in :attr:`RunResult.notes` too):
 
 ``quick=True`` is for smoke tests: one start per H-infinity solve and a coarse weight-loop
 bisection (``rel_tol`` 0.25), one run per experiment with the emulator's shortened
-settings, no assembly tasks (so only one axis is tuned).  Its numbers are not the paper's settings.
+settings, no assembly tasks (so only one axis is tuned, and the free-air experiments run on it
+alone).  Its numbers are not the paper's settings.
 """
 
 from __future__ import annotations
@@ -360,6 +361,11 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
         atomic_write_text(wrote("comparison.csv"), table.to_csv())
         bw = res["results"].get("bandwidth", {})
         cutoffs = {a: r.cutoff_hz.mean for a, r in bw.items()}
+        for arch, fa in res["results"].get("free-air-hold", {}).items():
+            hit = [a for a, r in fa.axes.items() if r.summary["end_stop_runs"].mean]
+            if hit:
+                notes.append(f"free-air hold: {arch}'s micro ran into an end stop on axis {', '.join(hit)} (the design "
+                             f"is not stable without contact; docs/experiments.md, \"Free air\")")
         seconds["experiments"] = time.perf_counter() - t0
     else:
         notes.append("experiments skipped: no experiments section and no comparison table in the report")

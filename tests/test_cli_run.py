@@ -58,7 +58,10 @@ def check_consistent(out):
         bws[arch] = t["bandwidth_hz"]
     assert bws["unified"] > bws["lf"] > bws["rb"] > 0  # the paper's ranking, even with quick settings
     exp = json.loads((out / "experiments.json").read_text())
-    assert set(exp["results"]) == {"bandwidth", "collision_inside", "collision_outside", "trajectory"}
+    assert set(exp["results"]) == {"bandwidth", "collision_inside", "collision_outside", "trajectory",
+                                   "free-air-hold", "free-air-step"}
+    for arch in ("unified", "lf", "rb"):  # quick tunes axis x only: the free-air experiments run there
+        assert list(exp["results"]["free-air-hold"][arch]["axes"]) == ["x"]
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert len(rows) == len(exp["table"]["rows"]) and rows[0]["metric"] == "cutoff_hz"
     assert float(rows[0]["unified"]) > float(rows[0]["lf"]) > float(rows[0]["rb"])
@@ -144,7 +147,8 @@ def test_parallel_jobs_give_the_results_of_one_job(tmp_path, monkeypatch):
     docs = {}
     for jobs in (1, 2):
         out = tmp_path / f"j{jobs}"
-        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("bandwidth", "collision"), runs=2)
+        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("bandwidth", "collision", "free-air-hold"),
+                           runs=2)
         assert set(res.seconds) == {"identify", "tune", "experiments", "report"}
         docs[jobs] = {name: _without(json.loads((out / name).read_text()), ("seconds", "plant", "gains_files"))
                       for name in ("tune_unified.json", "tune_lf.json", "tune_rb.json", "experiments.json")}

@@ -14,7 +14,10 @@ Modules (import from them directly; this package re-exports nothing):
 - :mod:`.collision` -- collision with a surface ``gap`` away, ``F_des = 20 N`` from ``t = 0``.
 - :mod:`.trajectory` -- ``F_des`` 10 N <-> 20 N with quintic transitions, in contact.
 - :mod:`.assembly` -- the assembly tasks peg-in-hole, gear and board on the three-axis
-  emulator (:mod:`mmtool.emulator.assembly`): spiral search under 0 N lateral force control.
+  emulator (:mod:`mmtool.emulator.assembly`): spiral search under 0 N lateral force control;
+  the lateral force RMS after engagement.
+- :mod:`.free_air` -- mmtool's free-air hold and centring step (no contact, ``F_des = 0``):
+  end stops, drift, time into the band, on every axis.
 - :mod:`.comparison` -- the paper's table (values, relative improvements, ``PAPER``, CSV).
 - :mod:`.runner` -- ``run_experiments`` over experiments and architectures, ``EXPERIMENTS``,
   ``PAPER_RUNS``.
