@@ -185,12 +185,14 @@ def _prefix(emu: AxisEmulator, ctrl, duration: float, init: State, seed: int):
 
 def free_air_run(plant: AxisPlant, arch: str, gains: Mapping[str, Any], *, step: float = 0.0,
                  band: float = 0.02, duration: float = 10.0, seed: int = 0,
-                 config: EmulatorConfig | None = None, _trace: dict | None = None) -> FreeAirRun:
+                 config: EmulatorConfig | None = None, trace: dict | None = None) -> FreeAirRun:
     """One free-air run: at rest at the origin (``xM = xa = xp = 0``), no surface, ``F_des = 0``,
     ``xp_des = step`` [m] from ``t = 0``, for ``duration`` [s] with noise seed ``seed``.
 
     ``step = 0`` is the hold; otherwise ``t_band`` is the settling time into
-    ``|xp - step| <= band |step|`` (``band`` a fraction), with the reason when it is ``None``."""
+    ``|xp - step| <= band |step|`` (``band`` a fraction), with the reason when it is ``None``.
+    ``trace``, a dict, receives the run's signals every :data:`FREE_AIR_TRACE_EVERY`-th sample
+    (``t`` [s], measured ``xp`` [m], the tool's ``travel`` from its start [m])."""
     g = check_gains(arch, gains)
     cfg = config or DEFAULT_CONFIG
     if not (isinstance(step, (int, float)) and math.isfinite(step)):
@@ -210,9 +212,9 @@ def free_air_run(plant: AxisPlant, arch: str, gains: Mapping[str, Any], *, step:
     travel = np.abs(tool - tool[0])
     stops = np.asarray(rec.true["end_stop"]) != 0
     t_stop = float(t[int(np.argmax(stops))]) if stops.any() else None
-    if _trace is not None:
+    if trace is not None:
         sl = slice(None, None, FREE_AIR_TRACE_EVERY)
-        _trace.update({"t": tuple(t[sl].tolist()), "xp": tuple(xp[sl].tolist()),
+        trace.update({"t": tuple(t[sl].tolist()), "xp": tuple(xp[sl].tolist()),
                        "travel": tuple((tool - tool[0])[sl].tolist())})
     out = dict(seed=int(seed), max_xp=float(np.max(np.abs(xp))), t_end_stop=t_stop,
                end_stop_fraction=float(np.mean(stops)), max_travel=float(np.max(travel)), t_diverged=t_div)
@@ -264,7 +266,7 @@ def _experiment(kind: str, plants: Mapping[str, AxisPlant], arch: str, gains: Ma
         for i, s in enumerate(seeds):
             report(progress, stage, j * len(seeds) + i, total)
             out.append(free_air_run(plants[a], arch, g, step=step, band=band, duration=duration, seed=s,
-                                    config=cfg, _trace=trace if i == 0 else None))
+                                    config=cfg, trace=trace if i == 0 else None))
         runs_t = tuple(out)
         per[a] = FreeAirAxisResult(axis=a, rom_m=plants[a].rom_m, gains=g, runs=runs_t,
                                    summary=_summary(runs_t, bool(step)), trace=trace)
