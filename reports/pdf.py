@@ -70,10 +70,11 @@ from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
-                      experiment_traces_figure, assembly_figure, free_air_figure, comparison_table_pages, force_bode, identification_bode, identification_residuals,
+                      experiment_traces_figure, assembly_figure, force_bode, identification_bode, identification_residuals,
                       identification_time_series, interface_table, margins_nyquist, parameter_table,
                       required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
                       tuning_weights)
+from .figures import comparison_table_pages, free_air_figure
 
 __all__ = ["ReportResult", "PagesAhead", "build_report", "render_report", "identification_traces", "experiment_traces",
            "load_report_inputs", "SECTIONS", "NO_TRACES"]
