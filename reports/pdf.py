@@ -43,7 +43,9 @@ without them, an older mmtool's, gets a note on the title page and no time-serie
 pages); the experiments' time-series page shows the first run of each collision and trajectory experiment as the experiments JSON stores it (the
 ``trace`` of each result); a file without traces (an older mmtool's) is named on the title
 page instead.  Each assembly task (peg-in-hole, gear, board) has a page: the first run's 3-D
-tool-tip path, its forces per axis and every run's task time.
+tool-tip path, its forces per axis, every run's task time and the lateral force RMS.  The
+free-air experiments (hold and centring step) have one page: the first run's ``xp`` per axis
+and architecture, the end stops, and why a step never reached its band.
 
 The tuning pages draw the ``curves`` each tune JSON stores (``F_des -> F`` Bode, channel
 responses with their weights' bounds, the 20 N step; :func:`mmtool.tuning.analysis.tune_curves`);
@@ -74,6 +76,7 @@ from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment
                       identification_time_series, interface_table, margins_nyquist, parameter_table,
                       required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
                       tuning_weights)
+from .figures import comparison_table_pages, free_air_figure
 
 __all__ = ["ReportResult", "PagesAhead", "build_report", "render_report", "identification_traces", "experiment_traces",
            "load_report_inputs", "SECTIONS", "NO_TRACES"]
@@ -519,8 +522,12 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         for task in ("peg-in-hole", "gear", "board"):
             if task in res:
                 add(f"experiments: {task}", assembly_figure, exd, task)
+        if any(k in res for k in ("free-air-hold", "free-air-step")):
+            add("experiments: free air", free_air_figure, exd)
         if exd.get("table"):
             add("comparison table", comparison_table_figure, exd["table"])
+            for pg in range(1, comparison_table_pages(exd["table"])):
+                add(f"comparison table ({pg + 1})", comparison_table_figure, exd["table"], page=pg)
         elif not res:
             missing.append("the experiments file has no results")
     title_fig = text_page(title, _title_lines(plant, identify, tunes, experiments, sources, missing),
