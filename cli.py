@@ -188,7 +188,8 @@ class _IdentifyGroup(_TyperGroup):
             first = args[0]
             if first.lower().endswith(".toml"):
                 return "manifest", self.commands["manifest"], list(args)
-            if first.lower().endswith((".csv", ".csv.gz", ".mat")):
+            if first.lower().endswith((".csv", ".csv.gz", ".mat", ".mcap", ".db3")) or \
+                    Path(first, "metadata.yaml").is_file():
                 ctx.fail(f"{first}: give the model first: mmtool identify lowpass2|flexure|stiffness "
                          f"{first} ... (or a manifest .toml)")
         return super().resolve_command(ctx, args)
@@ -204,7 +205,9 @@ app.add_typer(identify_app, name="identify")
 
 _TIME_HELP = "Time column [s] (or give --rate)."
 _RATE_HELP = "Sample rate [Hz] (instead of a time column)."
-_RESAMPLE_HELP = "Interpolate a non-uniform time column linearly onto a uniform grid (stated in the output)."
+_RESAMPLE_HELP = ("Interpolate a non-uniform time column linearly onto a uniform grid (stated in the output); "
+                  "bags: accept stamp jitter beyond the bag tolerance (receive-time stamps).")
+_SCALE_HELP = "Factor on the signal (unit and sign: 1e-3 for mm -> m, -1 for a reversed sensor axis)."
 
 
 def _fmt(v: float) -> str:
@@ -269,14 +272,102 @@ def _render_ident(result: Any, what: str, notes: list[str]) -> None:
                    err=True)
 
 
-def _load_experiments(files: list[Path], *, input: str, output: str, time: Optional[str],
-                      rate: Optional[float], resample: bool) -> tuple[list[Any], list[dict], list[str]]:
+# ---- ROS 2 bags (mmtool.bag; docs/contract.md "ROS 2 bags"): the options every identify command takes
+
+_BAG_HELP = {
+    "time_source": "Bags: stamps from the message header or the receive time (default: header where a "
+                   "message has one).",
+    "window": "Bags: keep START,END seconds from the grid topic's first stamp.",
+    "msg_dir": "Bags: folder of .msg files for message types the bag does not embed.",
+    "time_offset": "Bags: /topic=S adds S seconds to the topic's stamps (a clock offset; repeatable).",
+    "grid": "Bags: topic whose stamps give the time grid (default: the slowest; among equal rates the command's).",
+}
+
+
+def _bag_options(time_source: Optional[str], window: Optional[str], msg_dir: Optional[Path],
+                 time_offset: Optional[list[str]], grid: Optional[str]) -> dict[str, Any]:
+    """The bag options validated (``load_bag_signals`` keywords); {} when none is given."""
+    import math
+
+    from .bag import TIME_SOURCES, parse_time_offsets
+    from .errors import OptionError
+
+    out: dict[str, Any] = {}
+    if time_source is not None:
+        if time_source not in TIME_SOURCES:
+            raise OptionError(f"--time-source: unknown value {time_source!r}; use header or receive")
+        out["time_source"] = time_source
+    if window is not None:
+        try:
+            a, b = (float(x) for x in window.split(","))
+        except ValueError:
+            raise OptionError(f"--window {window!r}: expected START,END in seconds, e.g. 2.5,14") from None
+        if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
+            raise OptionError(f"--window {window!r}: need 0 <= START < END seconds (from the grid topic's "
+                              f"first stamp), e.g. 2.5,14")
+        out["window"] = (a, b)
+    if msg_dir is not None:
+        out["msg_dir"] = msg_dir
+    if time_offset:
+        out["time_offsets"] = parse_time_offsets(time_offset)
+    if grid is not None:
+        out["grid"] = grid
+    return out
+
+
+def _bag_option_name(bag: dict[str, Any]) -> str:
+    """The CLI option of the first key of :func:`_bag_options`' result (for "applies to bags only")."""
+    return "--" + next(iter(bag)).replace("time_offsets", "time_offset").replace("_", "-")
+
+
+def _load_recording(f: Path, *, names: dict[str, str], holds: list[str], time: Optional[str],
+                    rate: Optional[float], resample: bool, scales: dict[str, Optional[float]],
+                    bag: dict[str, Any]) -> Any:
+    """One recording's signals: a ROS 2 bag through :func:`mmtool.bag.load_bag_signals` (fields onto
+    one grid), a CSV/MAT file through :func:`mmtool.io.load_signals`; scaled by ``scales``."""
+    import math
+    from dataclasses import replace as _replace
+    from types import MappingProxyType
+
+    from .bag import is_bag, load_bag_signals
+    from .errors import OptionError
     from .io import load_signals
+
+    sc = {k: v for k, v in scales.items() if v is not None}
+    for k, v in sc.items():
+        if not (math.isfinite(v) and v != 0):
+            raise OptionError(f"--{names[k]}-scale {v:g}: must be a finite non-zero factor (e.g. 1e-3 for "
+                              f"mm -> m, -1 for a reversed sensor axis)")
+    if is_bag(f):
+        for opt, v in (("--time", time), ("--rate", rate)):
+            if v is not None:
+                raise OptionError(f"{opt}: does not apply to the ROS 2 bag {f}: its time base is the message "
+                                  f"stamps (--time-source header|receive); drop {opt}")
+        return load_bag_signals(f, fields=list(names), holds=holds, scales=sc, resample=resample,
+                                options={k: f"--{v}" for k, v in names.items()}, **bag)
+    if bag:
+        raise OptionError(f"{_bag_option_name(bag)}: applies to "
+                          f"ROS 2 bags only, and {f} is not one (a folder with metadata.yaml)")
+    s = load_signals(f, columns=list(names), time=time, rate_hz=rate, resample=resample)
+    if not sc:
+        return s
+    cols = {k: (v * sc[k] if k in sc else v) for k, v in s.columns.items()}
+    note = "; ".join(x for x in (s.note, ", ".join(f"{k} x {v:g}" for k, v in sc.items())) if x)
+    return _replace(s, columns=MappingProxyType(cols), note=note)
+
+
+def _load_experiments(files: list[Path], *, input: str, output: str, time: Optional[str],
+                      rate: Optional[float], resample: bool, hold_input: bool = True,
+                      input_scale: Optional[float] = None, output_scale: Optional[float] = None,
+                      bag: Optional[dict[str, Any]] = None) -> tuple[list[Any], list[dict], list[str]]:
     from .sysid.experiment import Experiment
 
     exps, data, notes = [], [], []
+    names = {input: "input", output: "output"}
     for f in files:
-        s = load_signals(f, columns=[input, output], time=time, rate_hz=rate, resample=resample)
+        s = _load_recording(f, names=names, holds=[input] if hold_input else [], time=time,
+                            rate=rate, resample=resample, scales={input: input_scale, output: output_scale},
+                            bag=bag or {})
         exps.append(Experiment(u=s[input], y=s[output], dt=s.dt,
                                name=f"{f} (input {input!r}, output {output!r})"))
         data.append({**s.to_dict(), "input": input, "output": output})
@@ -371,9 +462,18 @@ def identify_lowpass2_cmd(
         help="Upper end of the --delay auto search [s] (default min(0.1 s, 10 % of the shortest record))."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
+    input_scale: Optional[float] = typer.Option(None, "--input-scale", help=_SCALE_HELP),
+    output_scale: Optional[float] = typer.Option(None, "--output-scale", help=_SCALE_HELP),
+    time_source: Optional[str] = typer.Option(None, "--time-source", metavar="header|receive",
+                                              help=_BAG_HELP["time_source"]),
+    window: Optional[str] = typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
+    msg_dir: Optional[Path] = typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
+    time_offset: Optional[list[str]] = typer.Option(None, "--time-offset", metavar="/TOPIC=S",
+                                                    help=_BAG_HELP["time_offset"]),
+    grid: Optional[str] = typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]),
 ) -> None:
     """Identify K wc^2 / (s^2 + 2 zeta wc s + wc^2) (macro or micro active side), optionally with an
-    input delay (--delay)."""
+    input delay (--delay).  FILES may be ROS 2 bags: --input/--output are then /topic.field paths."""
     import math
 
     from .errors import OptionError
@@ -386,8 +486,10 @@ def identify_lowpass2_cmd(
                           f"{max_delay:g} with --delay {delay or 'none'}; add --delay auto or drop --max-delay")
     if max_delay is not None and not (math.isfinite(max_delay) and max_delay > 0):
         raise OptionError(f"--max-delay: expected a finite search range > 0 s, got {max_delay!r}; e.g. 0.1")
+    bag = _bag_options(time_source, window, msg_dir, time_offset, grid)
     exps, data, notes = _load_experiments(files, input=input, output=output, time=time, rate=rate,
-                                          resample=resample)
+                                          resample=resample, hold_input=intersample == "zoh",
+                                          input_scale=input_scale, output_scale=output_scale, bag=bag)
     with progress_renderer() as cb:
         res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
                                 offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
@@ -410,16 +512,28 @@ def identify_flexure_cmd(
     resample: bool = typer.Option(False, "--resample", help=_RESAMPLE_HELP),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
+    input_scale: Optional[float] = typer.Option(None, "--input-scale", help=_SCALE_HELP),
+    output_scale: Optional[float] = typer.Option(None, "--output-scale", help=_SCALE_HELP),
+    time_source: Optional[str] = typer.Option(None, "--time-source", metavar="header|receive",
+                                              help=_BAG_HELP["time_source"]),
+    window: Optional[str] = typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
+    msg_dir: Optional[Path] = typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
+    time_offset: Optional[list[str]] = typer.Option(None, "--time-offset", metavar="/TOPIC=S",
+                                                    help=_BAG_HELP["time_offset"]),
+    grid: Optional[str] = typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]),
 ) -> None:
-    """Identify the passive side (c s + k) / (m s^2 + c s + k + k_env): m, c, k."""
+    """Identify the passive side (c s + k) / (m s^2 + c s + k + k_env): m, c, k.  FILES may be ROS 2
+    bags (--input/--output /topic.field paths)."""
     from .errors import OptionError
     from .sysid.flexure import identify_flexure
 
     if k_env == 0 and mass is None:
         raise OptionError("--mass: required with --k-env 0 (free air): only c/m and k/m are identifiable "
                           "then; give the moving mass (payload + passive side) in kg, or identify in contact")
+    bag = _bag_options(time_source, window, msg_dir, time_offset, grid)
     exps, data, notes = _load_experiments(files, input=input, output=output, time=time, rate=rate,
-                                          resample=resample)
+                                          resample=resample, hold_input=intersample == "zoh",
+                                          input_scale=input_scale, output_scale=output_scale, bag=bag)
     with progress_renderer() as cb:
         res = identify_flexure(exps if len(exps) > 1 else exps[0], k_env=k_env, mass=mass,
                                intersample=intersample, offset=offset, progress=cb)
@@ -436,17 +550,56 @@ def identify_stiffness_cmd(
     threshold: Optional[float] = typer.Option(None, "--threshold", help="Contact threshold [N] (default: automatic)."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
+    force_scale: Optional[float] = typer.Option(None, "--force-scale", help=_SCALE_HELP),
+    position_scale: Optional[float] = typer.Option(None, "--position-scale", help=_SCALE_HELP),
+    time_source: Optional[str] = typer.Option(None, "--time-source", metavar="header|receive",
+                                              help=_BAG_HELP["time_source"]),
+    window: Optional[str] = typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
+    msg_dir: Optional[Path] = typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
+    time_offset: Optional[list[str]] = typer.Option(None, "--time-offset", metavar="/TOPIC=S",
+                                                    help=_BAG_HELP["time_offset"]),
+    grid: Optional[str] = typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]),
+    resample: bool = typer.Option(False, "--resample", help="Bags: accept stamp jitter beyond the bag "
+                                                            "tolerance (receive-time stamps)."),
 ) -> None:
-    """Identify the environment stiffness k_env [N/m] by regression of F on position."""
+    """Identify the environment stiffness k_env [N/m] by regression of F on position (FILE may be a
+    ROS 2 bag: --force/--position /topic.field paths, onto the force topic's grid)."""
+    import math
+
+    from .bag import is_bag
     from .io import load_table
     from .sysid.stiffness import identify_stiffness
 
-    table = load_table(file, columns=[force, position])
     what = f"{file} (force {force!r}, position {position!r})"
-    res = identify_stiffness(table[force], table[position], name=what, threshold=threshold)
-    _render_ident(res, what, [])
-    _write_ident_json(json_out, res, [{"path": str(file), "force": force, "position": position,
-                                       "n_samples": int(table[force].shape[0])}], [], mat_out=mat_out)
+    bag = _bag_options(time_source, window, msg_dir, time_offset, grid)
+    notes: list[str] = []
+    scales = {force: force_scale, position: position_scale}
+    if is_bag(file):
+        s = _load_recording(file, names={force: "force", position: "position"}, holds=[],
+                            time=None, rate=None, resample=resample, scales=scales, bag=bag)
+        F, x, data = s[force], s[position], {**s.to_dict(), "force": force, "position": position}
+        notes = [f"{file}: {s.note}"] if s.note else []
+    else:
+        from .errors import OptionError
+
+        if bag or resample:
+            raise OptionError(f"{'--resample' if resample and not bag else _bag_option_name(bag)}: "
+                              f"applies to ROS 2 bags only, and {file} is not one (a folder with metadata.yaml)")
+        table = load_table(file, columns=[force, position])
+        F, x = table[force], table[position]
+        for name, sc in scales.items():
+            if sc is not None:
+                if not (math.isfinite(sc) and sc != 0):
+                    raise OptionError(f"--{'force' if name == force else 'position'}-scale {sc:g}: must be a "
+                                      f"finite non-zero factor (e.g. 1e-3 for mm -> m, -1 for a reversed axis)")
+                if name == force:
+                    F = F * sc
+                else:
+                    x = x * sc
+        data = {"path": str(file), "force": force, "position": position, "n_samples": int(F.shape[0])}
+    res = identify_stiffness(F, x, name=what, threshold=threshold)
+    _render_ident(res, what, notes)
+    _write_ident_json(json_out, res, [data], notes, mat_out=mat_out)
 
 
 def _render_manifest(res: Any) -> None:
@@ -548,6 +701,12 @@ def emulate_identification_cmd(
     axes: Optional[str] = typer.Option(None, "--axes", help="Comma-separated axes to record (default: all of the plant)."),
     name: Optional[str] = typer.Option(None, "--name", help="Setup name in the manifest (default: the --out folder's name)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
+    file_format: str = typer.Option("csv", "--format", metavar="csv|mcap",
+                                    help="csv: one CSV.gz per dataset; mcap: one ROS 2 bag per dataset as a "
+                                         "ROS 2 driver records it (docs/contract.md)."),
+    clock_jitter: float = typer.Option(0.0, "--clock-jitter", metavar="S",
+                                       help="mcap: std of the robot clock's stamp jitter [s] (at most a "
+                                            "twelfth of the robot period)."),
 ) -> None:
     """Emulate the identification recordings of a lab (macro, micro, flexure sweeps, stiffness probes)."""
     from .contract import load_plant
@@ -572,7 +731,8 @@ def emulate_identification_cmd(
     plan = RecordingPlan(axes=ax, positions=positions, repetitions=repetitions)
     with progress_renderer(quiet or STATE.quiet) as progress:
         r = make_identification_recordings(p, out, seed=seed, plan=plan, progress=progress,
-                                           name=name or out.resolve().name)
+                                           name=name or out.resolve().name, file_format=file_format,
+                                           clock_jitter=clock_jitter)
     echo(f"wrote {r.n_datasets} emulated recordings ({r.n_samples} samples, {r.bytes / 1e6:.2f} MB) "
          f"to {r.out_dir}; manifest {r.manifest}, truth {r.truth} (seed {seed})")
 

@@ -75,6 +75,10 @@ WORKSPACE_SIZE = (0.20, 0.60, 0.30)
 #: leaves them out.
 MANIFEST_INTERFACE_KEYS = True
 
+#: The controller clock at the first emulated bag's first sample [ns since the epoch]
+#: (2026-01-01 00:00 UTC); each further recording starts 10 s after the previous one ends.
+SESSION_START_NS = 1_767_225_600 * 1_000_000_000
+
 
 def workspace_positions(n: int) -> list[tuple[float, float, float]]:
     """``n`` (1..27) positions of a 3 x 3 x 3 grid over the workspace, centre first, then the
@@ -258,7 +262,8 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                                    plan: RecordingPlan | None = None, name: str = "emulated",
                                    description: str | None = None, csv_digits: int = 9,
                                    progress: Progress | None = None,
-                                   interface_keys: bool | None = None) -> RecordingsResult:
+                                   interface_keys: bool | None = None, file_format: str = "csv",
+                                   clock_jitter: float = 0.0) -> RecordingsResult:
     """Emulate the identification experiments of a lab and write them with a manifest.
 
     Parameters
@@ -282,6 +287,17 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     interface_keys : bool, optional
         Write the robot-interface keys of the manifest (see :data:`MANIFEST_INTERFACE_KEYS`,
         the default).
+    file_format : {"csv", "mcap"}
+        ``"csv"``: one ``.csv.gz`` per dataset (every channel at the controller rate).  ``"mcap"``:
+        one rosbag2 bag folder (MCAP) per dataset as a ROS 2 lab records it
+        (:mod:`mmtool.emulator.ros_driver`: the robot's topics at its period on its own clock, the
+        end-effector's at the controller rate), and a manifest that reads them: the macro
+        datasets on the robot command's grid (their input delay is then the robot's latency
+        alone, and ``[setup] controller_period_s`` says the period latencies are rounded to).
+        The same seed gives the same samples in both formats.
+    clock_jitter : float
+        Std [s] of the robot clock's stamp jitter (``"mcap"`` only; at most a twelfth of the
+        robot period; drawn from its own seed stream, so the samples do not change).
 
     Returns
     -------
@@ -291,12 +307,23 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
 
     plan = plan if plan is not None else RecordingPlan()
     interface_keys = MANIFEST_INTERFACE_KEYS if interface_keys is None else bool(interface_keys)
+    if file_format not in ("csv", "mcap"):
+        raise OptionError(f"--format: unknown value {file_format!r}; use csv or mcap")
+    if file_format == "csv" and clock_jitter != 0:
+        raise OptionError(f"--clock-jitter {clock_jitter!r}: applies to --format mcap only (a CSV recording has "
+                          f"one clock, the controller's); add --format mcap or drop --clock-jitter")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise OptionError(f"seed (--seed): must be an integer >= 0, got {seed!r}")
     seed = int(seed)
     axes = list(plan.axes) if plan.axes is not None else list(plant.axes)
     for a in axes:
         plant.axis(a)
+    if file_format == "mcap":
+        from .ros_driver import check_clock_jitter, fields as bag_fields
+
+        for a in axes:
+            bag_fields("macro", a)
+            check_clock_jitter(clock_jitter, plant.axis(a).interface.period(1.0 / float(plan.rate_hz)))
     robot_period = None
     if interface_keys:
         periods = sorted({plant.axis(a).interface.period(1.0 / float(plan.rate_hz)) for a in axes})
@@ -317,6 +344,9 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     param_ss, noise_ss = ss.spawn(2)
     prng = np.random.default_rng(param_ss)
     noise_seeds = iter(noise_ss.spawn(10_000))
+    # the robot clock's jitter has its own stream: the samples are the same in both formats
+    jitter_rng = np.random.default_rng(ss.spawn(1)[0])
+    session_ns = [SESSION_START_NS]
 
     def sweep(f_hz, duration, amplitude):
         return chirp(f0_hz=f_hz[0], f1_hz=f_hz[1], duration=duration, rate_hz=fs, amplitude=amplitude,
@@ -336,13 +366,30 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                  for a in axes)                              # flexure variants sweeps "nominal" only)
     done = 0
 
-    def write(rec: Recording, rel: str, columns: Mapping[str, str]) -> None:
+    def write(rec: Recording, rel: str, columns: Mapping[str, str], ds: dict[str, Any], kind: str,
+              ax: AxisPlant) -> dict[str, Any]:
+        """Write the recording; the dataset's file and signal keys (CSV columns or bag fields)."""
         nonlocal n_total
+        n_total += len(rec)
+        if file_format == "csv":
+            path = out / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            rec.to_csv(path, columns={"t": "t", **columns}, digits=csv_digits)
+            files.append(path)
+            return {**ds, "file": rel}
+        from .ros_driver import fields as bag_fields, write_recording_bag
+
+        rel = rel.removesuffix(".csv.gz")
         path = out / rel
         path.parent.mkdir(parents=True, exist_ok=True)
-        rec.to_csv(path, columns={"t": "t", **columns}, digits=csv_digits)
-        files.append(path)
-        n_total += len(rec)
+        write_recording_bag(rec, path, axis=ds["axis"], robot_period=ax.interface.period(rec.dt),
+                            start_ns=session_ns[0], clock_jitter=clock_jitter, rng=jitter_rng)
+        session_ns[0] += (len(rec) + 10_000) * int(round(rec.dt * 1e9))  # the next experiment 10 s later
+        files.extend(sorted(p for p in path.iterdir()))
+        d = {k: v for k, v in ds.items() if k not in ("time", "input", "output", "force", "position")}
+        d["file"] = rel
+        d.update(bag_fields(kind, ds["axis"]))
+        return d
 
     def tick() -> None:
         nonlocal done
@@ -370,21 +417,23 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         # input delay a fit of these sweeps should find: the latency plus the robot's hold
         # beyond the controller's own zero-order hold (docs/models.md section 9)
         tau = round(ax.interface.delay_s + 0.5 * (ax.interface.period(cfg.dt) - cfg.dt), 12)
+        # a bag records the command as the robot takes it, at the robot period: its hold is in
+        # the data and the input delay is the latency alone
+        tau_rec = tau if file_format == "csv" else round(ax.interface.delay_s, 12)
         for i, loc in enumerate(positions):
             em = AxisEmulator(replace(ax, macro=macro_vars[i]), cfg)
             for r in range(1, plan.repetitions + 1):
                 did = f"{ax_name}_macro_p{i + 1:02d}_r{r}"
                 rec = em.run_open_loop(macro_ch.u, 0.0, seed=next(noise_seeds))
                 rel = f"{ax_name}/macro_p{i + 1:02d}_r{r}.csv.gz"
-                write(rec, rel, {"u": "u_M", "v": "vM"})
                 ds = {"id": did, "model": "lowpass2", "axis": ax_name, "role": "macro",
                       "file": rel, "time": "t", "input": "u", "output": "v",
                       "zeta": float(ax.macro.zeta), "location": list(loc), "repetition": r}
                 if interface_keys:
                     ds["delay"] = "auto"
-                datasets.append(ds)
+                datasets.append(write(rec, rel, {"u": "u_M", "v": "vM"}, ds, "macro", ax))
                 truth_datasets[did] = {"model": "lowpass2", "params": macro_vars[i].to_dict(),
-                                       "robot": ax.interface.to_dict(), "input_delay_s": tau,
+                                       "robot": ax.interface.to_dict(), "input_delay_s": tau_rec,
                                        "snr_db": _snr_db(rec.measured["vM"], rec.true["vM"])}
                 tick()
         # ---- micro active sweeps (working location, free air)
@@ -396,10 +445,10 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                 raise OptionError(f"micro sweep of axis {ax_name} hits the range of motion "
                                   f"+-{ax.rom_m:g} m; lower micro_amplitude or raise micro_f_hz[0]")
             rel = f"{ax_name}/micro_active_r{r}.csv.gz"
-            write(rec, rel, {"u": "u_a", "v": "va"})
-            datasets.append({"id": did, "model": "lowpass2", "axis": ax_name, "role": "micro_active",
-                             "file": rel, "time": "t", "input": "u", "output": "v",
-                             "location": list(work_loc), "repetition": r})
+            datasets.append(write(rec, rel, {"u": "u_a", "v": "va"},
+                                  {"id": did, "model": "lowpass2", "axis": ax_name, "role": "micro_active",
+                                   "file": rel, "time": "t", "input": "u", "output": "v",
+                                   "location": list(work_loc), "repetition": r}, "micro_active", ax))
             truth_datasets[did] = {"model": "lowpass2", "params": ax.micro_active.to_dict(),
                                    "snr_db": _snr_db(rec.measured["va"], rec.true["va"])}
             tick()
@@ -422,10 +471,10 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                 raise OptionError(f"stiffness probe {did} lost contact; raise probe_force[0]")
             rec = _with_position(rec)
             rel = f"{ax_name}/env_p{i + 1:02d}.csv.gz"
-            write(rec, rel, {"F": "F", "x": "x"})
-            datasets.append({"id": did, "model": "stiffness", "axis": ax_name, "role": "env",
-                             "file": rel, "time": "t", "force": "F", "position": "x",
-                             "location": list(loc)})
+            datasets.append(write(rec, rel, {"F": "F", "x": "x"},
+                                  {"id": did, "model": "stiffness", "axis": ax_name, "role": "env",
+                                   "file": rel, "time": "t", "force": "F", "position": "x",
+                                   "location": list(loc)}, "env", ax))
             truth_datasets[did] = {"model": "stiffness", "params": {"k_env": kenv[i],
                                                                     "F0": -kenv[i] * surf},
                                    "snr_db": _snr_db(rec.measured["F"], rec.true["F"])}
@@ -448,12 +497,11 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                                       f"{rec.true['F'].min():.3g} N); lower flexure_amplitude or "
                                       f"raise flexure_preload")
                 rel = f"{ax_name}/flexure_{v}_r{r}.csv.gz"
-                write(rec, rel, {"xa": "xa", "xp": "xp"})
                 ds = {"id": did, "model": "flexure", "axis": ax_name, "role": "flexure", "file": rel,
                       "time": "t", "input": "xa", "output": "xp", "variant": v,
                       "intersample": "foh",
                       "k_env_from": env_work, "location": list(work_loc), "repetition": r}
-                datasets.append(ds)
+                datasets.append(write(rec, rel, {"xa": "xa", "xp": "xp"}, ds, "flexure", ax))
                 truth_datasets[did] = {"model": "flexure", "params": variants[v].to_dict(),
                                        "k_env": ax.k_env,
                                        "snr_db": _snr_db(rec.measured["xp"], rec.true["xp"]),
@@ -483,7 +531,7 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
         if interface_keys:
             # within a quarter of a controller sample: the hold is not exactly its mean delay
             # (noise-free, integer delays fit the x axis best near 4.4 ms for tau = 4.5 ms)
-            expects.append({"axis": ax_name, "role": "macro", "param": "delay_s", "value": float(tau),
+            expects.append({"axis": ax_name, "role": "macro", "param": "delay_s", "value": float(tau_rec),
                             "abs_tol": 0.25 * cfg.dt})
         expect("micro_active", "fc_hz", ax.micro_active.fc_hz, 0.01)
         expect("micro_active", "zeta", ax.micro_active.zeta, 0.03)
@@ -499,7 +547,10 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
             f"EMULATED by mmtool (mmtool.emulator.recordings, seed {seed}): identification "
             f"recordings of axes {', '.join(axes)} -- macro sweeps at {plan.positions} workspace "
             f"positions, micro active sweeps, passive-side sweeps ({', '.join(sel)} flexure) in "
-            f"contact under {plan.flexure_preload:g} N preload, stiffness probes."),
+            f"contact under {plan.flexure_preload:g} N preload, stiffness probes."
+            + ("" if file_format == "csv" else
+               f" Written as ROS 2 bags (MCAP; robot topics at the robot period on the robot clock, "
+               f"stamp jitter std {clock_jitter:g} s; end-effector topics at {fs:g} Hz).")),
         "emulated": True,
         "truth": "truth.json",
         "default_flexure": sel[0],
@@ -508,6 +559,8 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
     if interface_keys:
         setup["robot_period_s"] = robot_period
         setup["robot_delay_s"] = "auto"
+        if file_format == "mcap":
+            setup["controller_period_s"] = 1.0 / fs
     manifest = {"setup": setup, "dataset": datasets, "expect": expects}
     truth = {"axes": truth_axes,
              "meta": {"emulated": True, "generator": "mmtool.emulator.recordings.make_identification_recordings",
@@ -515,9 +568,12 @@ def make_identification_recordings(plant: Plant, out_dir: str | Path, *, seed: i
                       "robot": {a: plant.axis(a).interface.to_dict() for a in axes},
                       "source_plant": plant.to_dict()},
              "datasets": truth_datasets}
+    if file_format == "mcap":
+        truth["meta"]["format"] = {"format": "mcap", "clock_jitter_s": float(clock_jitter),
+                                   "network_latency_s": 1e-4, "session_start_ns": SESSION_START_NS}
     mpath = mio.atomic_write_text(out / "manifest.toml", tomli_w.dumps(mio.to_jsonable(manifest)))
     tpath = mio.write_json(out / "truth.json", truth)
-    size = sum(p.stat().st_size for p in files) + mpath.stat().st_size + tpath.stat().st_size
+    size = sum(p.stat().st_size for p in files if p.is_file()) + mpath.stat().st_size + tpath.stat().st_size
     return RecordingsResult(out_dir=out, manifest=mpath, truth=tpath, files=tuple(files),
                             n_datasets=len(datasets), n_samples=n_total, bytes=size, seed=seed)
 

@@ -56,14 +56,18 @@ PLANT_KEYS = {"lowpass2": ("K", "zeta", "fc_hz"), "flexure": ("m", "c", "k"), "s
 
 _SETUP_KEYS = {"name": str, "description": str, "emulated": bool, "truth": str, "default_flexure": str,
                "intersample": str, "offset": str, "rom_m": float, "v_max": float,
-               "robot_period_s": float, "robot_delay_s": float, "axes": dict}
+               "robot_period_s": float, "robot_delay_s": float, "axes": dict,
+               "controller_period_s": float, "time_source": str, "msg_dir": str, "time_offset": dict}
 _ROBOT_KEYS = ("robot_period_s", "robot_delay_s")
 _COMMON = ("id", "model", "axis", "role", "file", "time", "rate_hz", "location", "repetition", "variant",
            "intersample", "offset", "resample", "description")
+#: Keys that apply to ROS 2 bags only (docs/contract.md, "ROS 2 bags").
+_BAG_KEYS = ("grid", "time_source", "window", "msg_dir", "time_offset")
 _DATASET_KEYS = {
-    "lowpass2": _COMMON + ("input", "output", "zeta", "delay"),
-    "flexure": _COMMON + ("input", "output", "k_env", "k_env_from", "mass"),
-    "stiffness": _COMMON + ("force", "position"),
+    "lowpass2": _COMMON + _BAG_KEYS + ("input", "output", "input_scale", "output_scale", "zeta", "delay"),
+    "flexure": _COMMON + _BAG_KEYS + ("input", "output", "input_scale", "output_scale", "k_env", "k_env_from",
+                                      "mass"),
+    "stiffness": _COMMON + _BAG_KEYS + ("force", "position", "force_scale", "position_scale"),
 }
 _EXPECT_KEYS = ("axis", "role", "param", "value", "rel_tol", "abs_tol", "variant")
 _INTERSAMPLE = ("zoh", "foh")
@@ -99,6 +103,17 @@ class DatasetSpec:
     offset: str = "estimate"
     resample: bool = False
     description: str = ""
+    #: ROS 2 bag (``file`` a rosbag2 folder): fields instead of columns, and the bag keys
+    bag: bool = False
+    grid: str | None = None
+    time_source: str | None = None
+    window: tuple[float, float] | None = None
+    msg_dir: str | None = None
+    time_offset: tuple[tuple[str, float], ...] = ()
+    input_scale: float | None = None
+    output_scale: float | None = None
+    force_scale: float | None = None
+    position_scale: float | None = None
 
     @property
     def group(self) -> tuple[str, str, str]:
@@ -115,6 +130,9 @@ class DatasetSpec:
     def to_dict(self) -> dict[str, Any]:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d["location"] = list(self.location) if self.location is not None else None
+        d["window"] = list(self.window) if self.window is not None else None
+        d["time_offset"] = dict(self.time_offset) or None
+        d["bag"] = self.bag or None
         return {k: v for k, v in d.items() if v is not None and v != ""}
 
 
@@ -234,6 +252,10 @@ def _parse_setup(t: Any, path: Path) -> dict[str, Any]:
     s["rom_m"] = _get_num(t, "rom_m", where, positive=True, unit="m") or ROM_M
     s["v_max"] = _get_num(t, "v_max", where, positive=True, unit="m/s") or V_MAX
     s.update(_parse_robot(t, where))
+    cp = _get_num(t, "controller_period_s", where, positive=True, unit="s")
+    if cp is not None:
+        s["controller_period_s"] = cp
+    s.update(_parse_bag_keys(t, where, path, {}))
     axes = t.get("axes", {})
     if not isinstance(axes, Mapping):
         raise where("axes", f"expected tables [setup.axes.NAME] with {' / '.join(_ROBOT_KEYS)}, got {axes!r}")
@@ -247,6 +269,36 @@ def _parse_setup(t: Any, path: Path) -> dict[str, Any]:
     if not s["axes"]:
         del s["axes"]
     return s
+
+
+def _parse_bag_keys(t: Mapping[str, Any], where: _Where, path: Path, setup: Mapping[str, Any]) -> dict[str, Any]:
+    """``time_source``, ``msg_dir``, ``time_offset`` of ``[setup]`` or a bag dataset (over the setup's)."""
+    from ..bag import TIME_SOURCES, parse_time_offsets
+
+    out: dict[str, Any] = {}
+    ts = _get_str(t, "time_source", where, choices=TIME_SOURCES, default=setup.get("time_source"))
+    if ts is not None:
+        out["time_source"] = ts
+    md = _get_str(t, "msg_dir", where)
+    if md is not None:
+        mp = path.parent / md
+        if not mp.is_dir():
+            raise where("msg_dir", f"folder {md!r} not found next to the manifest ({mp})")
+        out["msg_dir"] = str(mp)
+    elif setup.get("msg_dir"):
+        out["msg_dir"] = setup["msg_dir"]
+    offsets = dict(setup.get("time_offset", {}))
+    if "time_offset" in t:
+        raw = t["time_offset"]
+        if not isinstance(raw, Mapping):
+            raise where("time_offset", f'expected a table {{"/topic" = seconds}}, got {raw!r}')
+        try:
+            offsets.update(parse_time_offsets(dict(raw), "time_offset"))
+        except OptionError as e:
+            raise where("time_offset", str(e).split(": ", 1)[1]) from None
+    if offsets:
+        out["time_offset"] = offsets
+    return out
 
 
 def _parse_robot(t: Mapping[str, Any], where: _Where) -> dict[str, Any]:
@@ -287,23 +339,53 @@ def _parse_dataset(t: Any, i: int, path: Path, setup: Mapping[str, Any]) -> Data
         raise where("role", f"role {role!r} needs model {ROLES[role]!r}, the dataset says model {model!r}")
     file = _get_str(t, "file", where, required=True)
     fp = path.parent / file
-    if not fp.is_file():
-        raise where("file", f"{file!r} not found (looked for {fp})")
+    from ..bag import is_bag
+
+    bag = is_bag(fp) and fp.exists()
+    if not (fp.is_file() or bag):
+        raise where("file", f"{file!r} not found (looked for {fp}; a data file, or a ROS 2 bag folder with "
+                            f"metadata.yaml)")
     time = _get_str(t, "time", where)
     rate = _get_num(t, "rate_hz", where, positive=True, unit="Hz")
-    if rate is not None and not math.isfinite(1.0 / rate):
-        raise where("rate_hz", f"must be a sample rate whose period 1/rate_hz is finite, got {rate:g}")
-    if time is not None and rate is not None:
-        raise where("rate_hz", "give either time (a column) or rate_hz, not both")
-    if model != "stiffness" and time is None and rate is None:
-        raise where("time", "missing: give the time column (time = \"t\") or the sample rate (rate_hz = ...)")
     kw: dict[str, Any] = {}
+    if bag:
+        for k in ("time", "rate_hz"):
+            if k in t:
+                raise where(k, "does not apply to a ROS 2 bag: its time base is the message stamps "
+                               "(time_source = \"header\" | \"receive\"); remove it")
+        kw.update(_parse_bag_dataset(t, where, path, setup, model))
+    else:
+        for k in _BAG_KEYS:
+            if k in t:
+                raise where(k, f"applies to ROS 2 bags only, and {file!r} is not one (a folder with "
+                               f"metadata.yaml, or an .mcap/.db3 file in one)")
+        if rate is not None and not math.isfinite(1.0 / rate):
+            raise where("rate_hz", f"must be a sample rate whose period 1/rate_hz is finite, got {rate:g}")
+        if time is not None and rate is not None:
+            raise where("rate_hz", "give either time (a column) or rate_hz, not both")
+        if model != "stiffness" and time is None and rate is None:
+            raise where("time", "missing: give the time column (time = \"t\") or the sample rate (rate_hz = ...)")
     if model in ("lowpass2", "flexure"):
         kw["input"] = _get_str(t, "input", where, required=True)
         kw["output"] = _get_str(t, "output", where, required=True)
+        sig = ("input", "output")
     else:
         kw["force"] = _get_str(t, "force", where, required=True)
         kw["position"] = _get_str(t, "position", where, required=True)
+        sig = ("force", "position")
+    for k in sig:
+        sc = _get_num(t, f"{k}_scale", where)
+        if sc is not None:
+            if sc == 0:
+                raise where(f"{k}_scale", "must be a non-zero factor (e.g. 1e-3 for mm -> m, -1 for a reversed axis)")
+            kw[f"{k}_scale"] = sc
+        if bag:
+            from ..bag import parse_field
+
+            try:
+                parse_field(kw[k], k)
+            except OptionError as e:
+                raise where(k, str(e).split(": ", 1)[1]) from None
     if model == "lowpass2":
         if "delay" in t:
             from .delay import check_delay_option
@@ -355,6 +437,29 @@ def _parse_dataset(t: Any, i: int, path: Path, setup: Mapping[str, Any]) -> Data
         intersample=_get_str(t, "intersample", where, choices=_INTERSAMPLE, default=setup["intersample"]),
         offset=_get_str(t, "offset", where, choices=_OFFSET, default=setup["offset"]),
         resample=resample, description=desc, **kw)
+
+
+def _parse_bag_dataset(t: Mapping[str, Any], where: _Where, path: Path, setup: Mapping[str, Any],
+                       model: str) -> dict[str, Any]:
+    """The bag keys of a dataset: grid, window and those of :func:`_parse_bag_keys`."""
+    kw: dict[str, Any] = {"bag": True}
+    keys = _parse_bag_keys(t, where, path, setup)
+    kw["time_source"] = keys.get("time_source")
+    kw["msg_dir"] = keys.get("msg_dir")
+    kw["time_offset"] = tuple(sorted(keys.get("time_offset", {}).items()))
+    grid = _get_str(t, "grid", where)
+    if grid is not None and not grid.startswith("/"):
+        raise where("grid", f"expected a topic name (starting with /), got {grid!r}")
+    kw["grid"] = grid
+    if "window" in t:
+        w = t["window"]
+        if (not isinstance(w, list) or len(w) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in w)
+                or not 0 <= w[0] < w[1]):
+            raise where("window", f"expected [start, end] in s with 0 <= start < end (from the grid topic's "
+                                  f"first stamp), got {w!r}")
+        kw["window"] = (float(w[0]), float(w[1]))
+    return kw
 
 
 def _parse_expect(t: Any, i: int, path: Path, datasets: Sequence[DatasetSpec],
@@ -448,7 +553,11 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float,
     from .lowpass2 import identify_lowpass2
     from .stiffness import identify_stiffness
 
-    if spec.model == "stiffness":
+    if spec.bag:
+        s = _load_bag(spec)
+        if spec.model == "stiffness":
+            return identify_stiffness(s[spec.force], s[spec.position], name=spec.label), None
+    elif spec.model == "stiffness":
         cols = [spec.force, spec.position]
         if spec.time is None and spec.rate_hz is None:
             table = load_table(spec.file, columns=cols)
@@ -457,10 +566,15 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float,
             s = load_signals(spec.file, columns=cols, time=spec.time, rate_hz=spec.rate_hz,
                              resample=spec.resample)
             F, x = s[spec.force], s[spec.position]
-        return identify_stiffness(F, x, name=spec.label), None
-    s = load_signals(spec.file, columns=[spec.input, spec.output], time=spec.time, rate_hz=spec.rate_hz,
-                     resample=spec.resample)
-    exp = Experiment(u=s[spec.input], y=s[spec.output], dt=s.dt, name=spec.label)
+        return identify_stiffness(_scaled(F, spec.force_scale), _scaled(x, spec.position_scale),
+                                  name=spec.label), None
+    else:
+        s = load_signals(spec.file, columns=[spec.input, spec.output], time=spec.time, rate_hz=spec.rate_hz,
+                         resample=spec.resample)
+    u, y = s[spec.input], s[spec.output]
+    if not spec.bag:  # a bag's scales are applied (and stated) by the bag reader
+        u, y = _scaled(u, spec.input_scale), _scaled(y, spec.output_scale)
+    exp = Experiment(u=u, y=y, dt=s.dt, name=spec.label)
     if spec.model == "lowpass2":
         res = identify_lowpass2(exp, zeta=spec.zeta, intersample=spec.intersample, offset=spec.offset,
                                 delay=spec.delay or None)
@@ -473,6 +587,31 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float,
     from .report_trace import report_trace
 
     return res, report_trace(exp, res, dataset=spec.id, axis=spec.axis, role=spec.role, variant=spec.variant)
+
+
+def _scaled(x, scale: float | None):
+    """``x * scale`` (a unit or sign of the recording, the manifest's ``*_scale``); ``x`` itself without one."""
+    return x if scale is None or scale == 1.0 else x * scale
+
+
+def _load_bag(spec: DatasetSpec):
+    """The dataset's fields from its ROS 2 bag on one grid (:func:`mmtool.bag.load_bag_signals`):
+    the input held when it is a command (``intersample = "zoh"``), everything else interpolated
+    linearly; the grid is ``grid``, else the bag reader's rule (the slowest topic)."""
+    from ..bag import load_bag_signals
+
+    if spec.model == "stiffness":
+        names, holds = {spec.force: "force", spec.position: "position"}, []
+        scales = {spec.force: spec.force_scale, spec.position: spec.position_scale}
+    else:
+        names = {spec.input: "input", spec.output: "output"}
+        holds = [spec.input] if spec.intersample == "zoh" else []
+        scales = {spec.input: spec.input_scale, spec.output: spec.output_scale}
+    return load_bag_signals(spec.file, fields=list(names), holds=holds, grid=spec.grid,
+                            time_source=spec.time_source, window=spec.window, msg_dir=spec.msg_dir,
+                            scales={k: v for k, v in scales.items() if v is not None},
+                            time_offsets=dict(spec.time_offset), resample=spec.resample,
+                            options={k: f"key {v!r}" for k, v in names.items()})
 
 
 def _one_blas_thread():
@@ -754,7 +893,9 @@ def _robot_interface(axis: str, setup: Mapping[str, Any], macro: Sequence[Any],
 
     ``robot_delay_s = "auto"``: the latency is the mean over the macro sweeps of
     ``tau - (T_r - T_c) / 2`` (``tau`` the identified input delay, ``T_r`` the robot period,
-    ``T_c`` the recordings' sample period), rounded to whole ``T_c`` (the emulator and the
+    ``T_c`` the recordings' sample period; ``T_rec`` in its place when ``[setup] controller_period_s``
+    differs from it, as for macro sweeps recorded on the robot's grid in a ROS 2 bag), rounded to
+    whole ``T_c`` (``controller_period_s`` where given; the emulator and the
     tuner represent latencies in whole controller samples); the unrounded value and its std
     are returned for the summary.  No declared period or delay: ``None``.
     """
@@ -775,14 +916,19 @@ def _robot_interface(axis: str, setup: Mapping[str, Any], macro: Sequence[Any],
     if not taus:
         raise PlantError(f"axis {axis!r}: robot_delay_s = \"auto\" needs macro datasets with an identified "
                          f"delay (delay = \"auto\"); give robot_delay_s in s or identify the macro delay")
-    Tc = float(np.mean([t[2] for t in taus]))
-    Tr = period if period is not None else Tc
-    lat = [t[0] - 0.5 * (Tr - Tc) for t in taus]
+    Trec = float(np.mean([t[2] for t in taus]))
+    # the controller period latencies are rounded to: [setup] controller_period_s, else the
+    # macro recordings' own period (a bag records the macro on the robot's grid, not the controller's)
+    Tc = float(setup.get("controller_period_s", Trec))
+    Tr = period if period is not None else Trec
+    lat = [t[0] - 0.5 * (Tr - Trec) for t in taus]
     mean = float(np.mean(lat))
     sd = float(np.std(lat, ddof=1)) if len(lat) > 1 else float(taus[0][1])
     rounded = max(0.0, round(mean / Tc)) * Tc
-    notes.append(f"axis {axis!r}: robot latency from {len(lat)} macro sweep(s): mean of tau - (T_r - T_c)/2 = "
-                 f"{1e3 * mean:.4g} +- {1e3 * sd:.2g} ms (T_r {1e3 * Tr:g} ms, T_c {1e3 * Tc:g} ms), rounded "
+    rec = "" if Trec == Tc else f", recorded at T_rec {1e3 * Trec:g} ms"
+    formula = "tau - (T_r - T_c)/2" if Trec == Tc else "tau - (T_r - T_rec)/2"
+    notes.append(f"axis {axis!r}: robot latency from {len(lat)} macro sweep(s): mean of {formula} = "
+                 f"{1e3 * mean:.4g} +- {1e3 * sd:.2g} ms (T_r {1e3 * Tr:g} ms{rec}, T_c {1e3 * Tc:g} ms), rounded "
                  f"to {1e3 * rounded:g} ms (whole controller samples of {1e3 * Tc:g} ms: the emulator and the "
                  f"tuner represent latencies so)")
     return (RobotInterface(period_s=period, delay_s=rounded),
