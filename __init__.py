@@ -15,7 +15,7 @@ modules that define them and imports none of them itself.
 Layers (imports flow one way)::
 
     cli -> pipeline -> reports -> tuning / emulator -> sysid / export -> contract
-        -> architectures -> lti, models, io -> errors, progress
+        -> architectures, bag -> lti, models, io -> errors, progress
 
 (enforced by ``tests/test_layers.py``).
 
@@ -43,6 +43,7 @@ _API: dict[str, tuple[str, str]] = {
     "read_tune": ("contract", "read_tune"),
     "read_gains": ("contract", "read_gains"),
     "load_signals": ("io", "load_signals"),
+    "load_bag_signals": ("bag", "load_bag_signals"),
     # identification
     "Experiment": ("sysid.experiment", "Experiment"),
     "chirp": ("sysid.excitation", "chirp"),

@@ -556,7 +556,7 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float,
     if spec.bag:
         s = _load_bag(spec)
         if spec.model == "stiffness":
-            return identify_stiffness(s[spec.force], s[spec.position], name=spec.label), None
+            return _with_grid(identify_stiffness(s[spec.force], s[spec.position], name=spec.label), s), None
     elif spec.model == "stiffness":
         cols = [spec.force, spec.position]
         if spec.time is None and spec.rate_hz is None:
@@ -582,11 +582,19 @@ def _load_and_identify(spec: DatasetSpec, k_env: float | None, k_env_std: float,
         assert k_env is not None
         res = identify_flexure(exp, k_env=k_env, mass=spec.mass, k_env_std=k_env_std,
                                intersample=spec.intersample, offset=spec.offset)
+    if spec.bag:
+        res = _with_grid(res, s)
     if not trace:
         return res, None
     from .report_trace import report_trace
 
     return res, report_trace(exp, res, dataset=spec.id, axis=spec.axis, role=spec.role, variant=spec.variant)
+
+
+def _with_grid(res, s):
+    """``res`` with the bag's grid and rule in ``info["data"]`` (the result states how the
+    topics were put on one grid)."""
+    return replace(res, info={**dict(res.info), "data": s.to_dict()})
 
 
 def _scaled(x, scale: float | None):

@@ -1,7 +1,7 @@
 """The folder listing is the architecture: imports flow one way.
 
 ``cli -> pipeline -> reports -> tuning | emulator -> sysid | export -> contract ->
-architectures -> lti | models | io -> errors | progress`` (README, "Layout").  A module
+architectures | bag -> lti | models | io -> errors | progress`` (README, "Layout").  A module
 may import its own component and components of a lower layer only; tuning and emulator
 are siblings and do not import each other.
 """
