@@ -247,7 +247,7 @@ class _Bag:
             raise DataError(f"{path}: not a readable rosbag2 bag ({type(e).__name__}: "
                             f"{str(e).splitlines()[0] if str(e) else 'damaged'}); check metadata.yaml and the "
                             f"storage files, or re-record") from None
-        self.ts = typestore(msg_dir)
+        base = typestore(msg_dir)
         self.msg_dir = msg_dir
         self.topics: dict[str, Any] = {}
         embedded: dict[str, Any] = {}
@@ -261,10 +261,16 @@ class _Bag:
                     embedded.update(get_types_from_idl(c.msgdef.data))
             except Exception:  # a definition rosbags cannot parse: fall back to the known types
                 pass
-        known = set(self.ts.fielddefs)
-        new = {k: v for k, v in embedded.items() if k not in known}
-        if new:
-            self.ts.register(new)
+        # the bag's own definitions win (a bag of another ROS 2 release may define a standard
+        # type differently); the standard and --msg-dir types fill in the rest
+        from rosbags.typesys import Stores, get_typestore
+
+        self.ts = get_typestore(Stores.EMPTY)
+        try:
+            self.ts.register(embedded)
+        except Exception:  # inconsistent embedded definitions: use the known types only
+            self.ts = get_typestore(Stores.EMPTY)
+        self.ts.register({k: v for k, v in base.fielddefs.items() if k not in self.ts.fielddefs})
 
     def close(self) -> None:
         self.reader.close()

@@ -606,7 +606,7 @@ def _load_bag(spec: DatasetSpec):
     """The dataset's fields from its ROS 2 bag on one grid (:func:`mmtool.bag.load_bag_signals`):
     the input held when it is a command (``intersample = "zoh"``), everything else interpolated
     linearly; the grid is ``grid``, else the bag reader's rule (the slowest topic)."""
-    from ..bag import load_bag_signals
+    from ..bag import load_bag_signals, parse_field
 
     if spec.model == "stiffness":
         names, holds = {spec.force: "force", spec.position: "position"}, []
@@ -615,10 +615,13 @@ def _load_bag(spec: DatasetSpec):
         names = {spec.input: "input", spec.output: "output"}
         holds = [spec.input] if spec.intersample == "zoh" else []
         scales = {spec.input: spec.input_scale, spec.output: spec.output_scale}
+    # a [setup] time_offset names the topics of the whole folder; a dataset reads some of them
+    topics = {t for f in names for t in parse_field(f).topics}
     return load_bag_signals(spec.file, fields=list(names), holds=holds, grid=spec.grid,
                             time_source=spec.time_source, window=spec.window, msg_dir=spec.msg_dir,
                             scales={k: v for k, v in scales.items() if v is not None},
-                            time_offsets=dict(spec.time_offset), resample=spec.resample,
+                            time_offsets={t: o for t, o in spec.time_offset if t in topics},
+                            resample=spec.resample,
                             options={k: f"key {v!r}" for k, v in names.items()})
 
 

@@ -66,7 +66,7 @@ def _lowpass2_bag(path: Path, *, storage="mcap", rate_cmd=1000, rate_meas=1000, 
     u = 0.1 * sig.chirp(t, 0.5, t[-1], 40.0) * np.clip(t / 0.5, 0, 1) * np.clip((t[-1] - t) / 0.5, 0, 1)
     step = int(fs / rate_cmd)
     u_held = np.repeat(u[::step], step)[:n]
-    sysd = sig.cont2discrete(([K * wc**2], [1, 2 * zeta * wc, wc**2]), 1 / fs, method="zoh")
+    sysd = sig.cont2discrete(sig.tf2ss([K * wc**2], [1, 2 * zeta * wc, wc**2]), 1 / fs, method="zoh")
     y = sig.dlsim(sysd, u_held)[1].ravel()
     y = y + noise * np.random.default_rng(seed).standard_normal(n)
     V3, Tw, TwS = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Twist"], T["geometry_msgs/msg/TwistStamped"]
