@@ -584,8 +584,9 @@ def load_bag_signals(path: str | os.PathLike, *, fields: Sequence[str], holds: S
     g = st_ns[gtopic]
     n_g = g.size
     span = int(g[-1] - g[0])
-    k = np.arange(n_g, dtype=np.int64)
-    inst = g[0] + (k * span + (n_g - 1) // 2) // (n_g - 1)  # integer ns, exact for uniform stamps
+    # integer ns; for uniform stamps the step is their period exactly and k * step is exact
+    # below 2**53 ns (104 days), so the grid instants are the stamps
+    inst = g[0] + np.round(np.arange(n_g) * (span / (n_g - 1))).astype(np.int64)
     lo, hi = int(inst[0]), int(inst[-1])
     for f, ref in refs.items():
         for _, topic, _ in ref.terms:
@@ -684,8 +685,9 @@ def write_bag(path: str | os.PathLike, streams: Sequence[BagStream], *, storage:
         The bag folder to create (replaced if it exists).
     streams : sequence of BagStream
     storage : {"mcap", "sqlite3"}
-    compression : {None, "file", "message"}
-        zstd compression of the storage files or of every message.
+    compression : {None, "file", "message", "storage"}
+        zstd compression of the storage files, of every message, or of the MCAP chunks
+        (``"storage"``, MCAP only: what ros2 bag's zstd storage presets write).
     """
     _rosbags()
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -693,8 +695,11 @@ def write_bag(path: str | os.PathLike, streams: Sequence[BagStream], *, storage:
 
     if storage not in ("mcap", "sqlite3"):
         raise OptionError(f"storage: unknown value {storage!r}; use mcap or sqlite3")
-    if compression not in (None, "file", "message"):
-        raise OptionError(f"compression: unknown value {compression!r}; use file, message or none")
+    modes = {None: None, "file": CompressionMode.FILE, "message": CompressionMode.MESSAGE,
+             "storage": CompressionMode.STORAGE}
+    if compression not in modes or (compression == "storage" and storage != "mcap"):
+        raise OptionError(f"compression: unknown value {compression!r} for {storage}; use file, message, none "
+                          f"(or storage with mcap)")
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
@@ -705,8 +710,7 @@ def write_bag(path: str | os.PathLike, streams: Sequence[BagStream], *, storage:
     try:
         w = Writer(tmp, version=9, storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
         if compression is not None:
-            w.set_compression(CompressionMode.FILE if compression == "file" else CompressionMode.MESSAGE,
-                              CompressionFormat.ZSTD)
+            w.set_compression(modes[compression], CompressionFormat.ZSTD)
         with w:
             conns = [w.add_connection(s.topic, s.msgtype, typestore=ts) for s in streams]
             order = []

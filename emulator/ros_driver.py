@@ -16,6 +16,7 @@ bags").  Two computers, two clocks:
   stamped by its own clock: the controller's plus ``clock_offset`` plus a jitter (normal,
   std ``clock_jitter``, truncated at 3 std).
 
+MCAP with zstd-compressed chunks (what ros2 bag's zstd storage presets write).
 The header stamps are the sample instants on the publisher's clock; the receive time (the
 bag's log time) is the controller clock's instant plus 0.1 ms for the robot's messages (the
 network) and equal to it for the controller's own.  Stamps start at ``start_ns`` (an epoch
@@ -161,4 +162,4 @@ def write_recording_bag(rec: Recording, path: str | Path, *, axis: str, robot_pe
                                                                                            torque=zero))
                    for k in range(n)]),
     ]
-    return write_bag(path, streams, storage="mcap")
+    return write_bag(path, streams, storage="mcap", compression="storage")

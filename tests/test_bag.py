@@ -287,7 +287,8 @@ def test_time_offset_option_refused(items, match):
 # --------------------------------------------------------------------------- storage variants
 
 @pytest.mark.parametrize("storage, compression", [("mcap", None), ("sqlite3", None), ("sqlite3", "file"),
-                                                  ("sqlite3", "message"), ("mcap", "message")])
+                                                  ("sqlite3", "message"), ("mcap", "message"),
+                                                  ("mcap", "storage")])
 def test_storage_and_compression_round_trip(tmp_path, storage, compression):
     ts = mbag.typestore()
     T = ts.types
