@@ -733,7 +733,8 @@ def emulate_identification_cmd(
         r = make_identification_recordings(p, out, seed=seed, plan=plan, progress=progress,
                                            name=name or out.resolve().name, file_format=file_format,
                                            clock_jitter=clock_jitter)
-    echo(f"wrote {r.n_datasets} emulated recordings ({r.n_samples} samples, {r.bytes / 1e6:.2f} MB) "
+    echo(f"wrote {r.n_datasets} emulated recordings{' as ROS 2 bags' if file_format == 'mcap' else ''} "
+         f"({r.n_samples} samples, {r.bytes / 1e6:.2f} MB) "
          f"to {r.out_dir}; manifest {r.manifest}, truth {r.truth} (seed {seed})")
 
 # ---- tuning --------------------------------------------------------------------------

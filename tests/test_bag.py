@@ -428,6 +428,14 @@ def test_manifest_bag_keys_validated(tmp_path, handbag):
                           'output_scale = -1.0\ntime_source = "header"\n')).datasets[0]
     assert d.bag and d.window == (1.0, 3.0) and d.time_offset == (("/robot/joint_states", 0.002),)
     assert d.to_dict()["time_offset"] == {"/robot/joint_states": 0.002}
+    # [setup] offsets and message folder apply to every bag dataset; a dataset's entries win per topic
+    (tmp_path / "msgs").mkdir()
+    p = man('time_offset = {"/robot/cmd_vel" = -0.001}\n')
+    p.write_text('[setup]\nmsg_dir = "msgs"\ntime_source = "receive"\n'
+                 'time_offset = {"/robot/joint_states" = 0.5, "/robot/cmd_vel" = 0.25}\n' + p.read_text())
+    d = read_manifest(p).datasets[0]
+    assert d.time_offset == (("/robot/cmd_vel", -0.001), ("/robot/joint_states", 0.5))
+    assert d.msg_dir == str(tmp_path / "msgs") and d.time_source == "receive"
     for extra, file, io, match in [
         ('time = "t"\n', "b", None, "key 'time': does not apply to a ROS 2 bag"),
         ('rate_hz = 100.0\n', "b", None, "key 'rate_hz': does not apply to a ROS 2 bag"),
