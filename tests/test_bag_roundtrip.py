@@ -88,6 +88,36 @@ def test_emulate_mcap_cli_then_identify_manifest(tmp_path):
     rep = json.loads((tmp_path / "r.json").read_text())
     macro = next(d for d in rep["datasets"] if d["id"] == "x_macro_p01_r1")
     assert macro["bag"] is True and "time" not in macro
+    assert macro["result"]["info"]["data"]["grid"]["topic"] == "/robot/cmd_vel"
+
+
+@pytest.mark.slow
+def test_default_plant_bag_route_against_csv_route(tmp_path):
+    """The default plant (robot at 8 ms): the micro sweeps (1 kHz topics on the controller's
+    clock) have the CSV's samples, so their parameters are the CSV route's to the bit; the
+    stiffness probes read the robot's position at 8 ms (interpolated), and the flexure takes its
+    k_env from them: within 2 std of the CSV route; the macro sweeps are recorded at the robot
+    period (their own experiment: the checks of the manifest hold). With a robot clock jitter of
+    0.1 ms every parameter stays within 2 std of the jitter-free bag's."""
+    plant = default_plant()
+    csv = identify_manifest(make_identification_recordings(plant, tmp_path / "csv", seed=2, plan=PLAN,
+                                                           csv_digits=17).manifest)
+    bag = identify_manifest(make_identification_recordings(plant, tmp_path / "bag", seed=2, plan=PLAN,
+                                                           file_format="mcap").manifest)
+    jit = identify_manifest(make_identification_recordings(plant, tmp_path / "jit", seed=2, plan=PLAN,
+                                                           file_format="mcap", clock_jitter=1e-4).manifest)
+    a, b, c = _params(csv), _params(bag), _params(jit)
+    micro = [k for k in a if "micro" in k[0]]
+    assert len(micro) == 4
+    for k in micro:
+        assert b[k][0] == a[k][0], k
+    for k in a:
+        if "flexure" in k[0] or "env" in k[0]:
+            assert abs(b[k][0] - a[k][0]) <= 2 * a[k][1], (k, a[k], b[k])
+    assert all(ch.passed for ch in bag.checks) and all(ch.passed for ch in jit.checks)
+    for k in b:
+        assert abs(c[k][0] - b[k][0]) <= 2 * b[k][1], (k, b[k], c[k])
+    assert bag.plant.axes["x"].interface == csv.plant.axes["x"].interface  # 8 ms, 1 ms
 
 
 @pytest.mark.parametrize("args, match", [
