@@ -265,6 +265,14 @@ class _Bag:
         # type differently); the standard and --msg-dir types fill in the rest
         from rosbags.typesys import Stores, get_typestore
 
+        differ = {k for k, v in embedded.items() if k in base.fielddefs and base.fielddefs[k] != v}
+        if not differ:  # the usual case: the bag embeds what the standard types say, or new types
+            try:
+                base.register({k: v for k, v in embedded.items() if k not in base.fielddefs})
+                self.ts = base
+                return
+            except Exception:
+                base = typestore(msg_dir)
         self.ts = get_typestore(Stores.EMPTY)
         try:
             self.ts.register(embedded)

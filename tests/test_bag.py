@@ -451,3 +451,18 @@ def test_manifest_bag_keys_validated(tmp_path, handbag):
     ]:
         with pytest.raises(PlantError, match=match):
             read_manifest(man(extra, file, io) if io else man(extra, file))
+
+
+def test_embedded_definition_wins_over_the_standard_one(tmp_path):
+    """A bag of another release may define a standard type differently: its own definition is
+    used (here std_msgs/Float64 recorded as float32, with a second field)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.EMPTY)
+    ts.register(get_types_from_msg("float32 data\nint32 count\n", "std_msgs/msg/Float64"))
+    F = ts.types["std_msgs/msg/Float64"]
+    msgs = [(T0 + i * 10**6, F(data=np.float32(0.5 * i), count=i)) for i in range(40)]
+    _write_by_hand(tmp_path / "b", [("/f", "std_msgs/msg/Float64", msgs)], ts=ts)
+    s = mbag.load_bag_signals(tmp_path / "b", fields=["/f.data", "/f.count"])
+    np.testing.assert_array_equal(s["/f.data"], 0.5 * np.arange(40))
+    np.testing.assert_array_equal(s["/f.count"], np.arange(40.0))
