@@ -10,6 +10,11 @@ read three ways, best of 3:
 - mmtool, one rate: the micro sweep's two 1 kHz fields.
 
 Run: ``.venv/bin/python benchmarks/bench_bag.py``.
+
+Measured 2026-12-24 on the shared 2-core machine at load 17 (same run): robot topics, bare
+loop 0.133 s, load_bag_signals 0.142 s (1.07x); end-effector topics 0.475 s against 0.520 s
+(1.09x), about 20 us per message, nearly all of it rosbags' deserialization.  Before the
+standard typestore was used as it is (every type re-registered per bag): 1.88x and 1.32x.
 """
 
 from __future__ import annotations
