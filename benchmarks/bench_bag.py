@@ -21,24 +21,13 @@ from __future__ import annotations
 
 import os
 import tempfile
-import time
 from pathlib import Path
 
-import numpy as np
-
+from bench_io import best_of  # the benchmarks folder is the script's own (sys.path[0])
 from mmtool.bag import load_bag_signals, typestore
 from mmtool.emulator.recordings import SESSION_START_NS, RecordingPlan, macro_sweep
 from mmtool.emulator.ros_driver import write_recording_bag
 from mmtool.models import default_plant
-
-
-def best_of(f, repeat: int = 3) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def bare(path: Path, topics: dict[str, tuple]) -> None:
