@@ -96,6 +96,9 @@ _K_ENV = Limit(0.0, 1e10, "N/m", "0 is free air; contact stiffnesses lie between
                "steel (1e8-1e9 N/m): stiffer, 1 N compresses it by less than 1e-10 m, below any position "
                "sensor, and the contact's poles leave every band the controller sees", warn_hi=1e9)
 
+_SCALE = Limit(-1e6, 1e6, "-", "a factor on a recorded signal: a unit change (1e-3 for mm -> m) and a sign; "
+               "beyond 1e3 in size no unit change of a force or position", warn_lo=-1e3, warn_hi=1e3)
+
 #: Numeric options: ``"--flag"`` (every command that has it) or ``"COMMAND --flag"`` (that command's).
 OPTIONS: dict[str, Limit] = {
     "--robot-period": _ROBOT_PERIOD,
@@ -149,6 +152,17 @@ OPTIONS: dict[str, Limit] = {
     "--threshold": Limit(0.0, 1e5, "N", "a contact-detection force (the probes push 2-20 N)", warn_hi=1e3),
     # export
     "export --rate": _SAMPLE_RATE,
+    # ROS 2 bags and mcap recordings
+    "--input-scale": _SCALE,
+    "--output-scale": _SCALE,
+    "--force-scale": _SCALE,
+    "--position-scale": _SCALE,
+    "--clock-jitter": Limit(0.0, 1.0, "s", "the std of a robot clock's stamp jitter: microseconds to a millisecond "
+                            "(at most a twelfth of the robot period, checked with it)", warn_hi=0.01),
+    # contact states (tune, run)
+    "--min-disk-margin": Limit(0.0, 2.0, "-", "a balanced disk margin alpha: 0.4 (+-3.7 dB, +-22 deg) is the usual "
+                               "floor; 2 would be an infinite gain margin, which no loop has", hi_open=True,
+                               warn_hi=1.0),
 }
 
 #: Plant values (keys of the plant JSON, docs/contract.md; ``macro`` covers ``macro_variants``,

@@ -15,8 +15,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-LAYER = {"errors": 0, "progress": 0, "processes": 0, "limits": 0,
-         "io": 1, "models": 1, "lti": 1, "architectures": 2, "bag": 2,
+LAYER = {"errors": 0, "progress": 0, "processes": 0,
+         "limits": 1, "io": 1, "models": 1, "lti": 1, "architectures": 2, "bag": 2,
          "contract": 3, "sysid": 4, "export": 4, "tuning": 5, "emulator": 5,
          "reports": 6, "pipeline": 7, "cli": 8, "__main__": 9}
 
