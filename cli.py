@@ -494,7 +494,7 @@ _MAT_HELP = "Also write the JSON's content as a MATLAB .mat file here (structs; 
 def _check_mat(mat_out: Optional[Path]) -> None:
     """Refuse an unwritable ``--mat`` before any output is written."""
     if mat_out is not None:
-        from .export.controller import check_writable
+        from .io import check_writable
 
         check_writable(mat_out)
 

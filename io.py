@@ -32,7 +32,7 @@ import numpy as np
 from .errors import DataError, OptionError
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "write_json", "read_json", "to_jsonable",
-           "LOCK_NAME", "folder_lock",
+           "LOCK_NAME", "folder_lock", "check_writable",
            "Signals", "load_signals", "load_table", "DATA_SUFFIXES",
            "MAX_DT_DEVIATION", "write_table"]
 
@@ -102,7 +102,7 @@ class folder_lock:
     command : str
         What holds it, for the other process's message (e.g. ``"mmtool run"``).
     create : bool
-        Create a missing folder (and its parents) first.  A path that is a file is left alone,
+        Create a missing folder first (removed again on release if it is still empty).  A path that is a file is left alone,
         without a lock, for the caller's own error.
     """
 
@@ -110,6 +110,7 @@ class folder_lock:
 
     def __init__(self, folder: str | os.PathLike, command: str = "mmtool", *, create: bool = False):
         self.folder, self.command, self.fd, self.key, self.create = Path(folder), command, None, "", create
+        self.created = False
 
     def __enter__(self) -> "folder_lock":
         try:
@@ -119,6 +120,7 @@ class folder_lock:
         if self.create and not self.folder.exists():
             try:
                 self.folder.mkdir(parents=True, exist_ok=True)
+                self.created = True
             except OSError as e:
                 raise DataError(f"{self.folder}: cannot create the folder ({e.strerror or e}); choose a "
                                 f"writable output folder") from None
@@ -198,7 +200,34 @@ class folder_lock:
         parent_only(self.fd, keep=False)
         os.close(self.fd)
         self.fd = None
+        if self.created:  # made by this lock and left empty (e.g. an option refused): not left behind
+            try:
+                os.rmdir(self.key)
+            except OSError:
+                pass
         return False
+
+
+def check_writable(path: str | os.PathLike) -> None:
+    """Refuse an output that cannot be written (missing folder, a folder, no permission) before
+    anything is written; :class:`~mmtool.errors.DataError` naming the file and the fix."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise DataError(f"{path}: folder {folder} does not exist; create it or choose another output path")
+    if path.is_dir():
+        raise DataError(f"{path}: is a folder; give the output a file name")
+    if not os.access(folder, os.W_OK):
+        raise DataError(f"{path}: cannot write in {folder} (permission denied); choose a writable output folder")
+    import tempfile
+
+    try:  # what the atomic write will do first (root passes os.access where the file system refuses)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise DataError(f"{path}: cannot write in {folder} ({e.strerror or e}); choose a writable output "
+                        f"folder") from None
+    os.close(fd)
+    os.unlink(tmp)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:

@@ -245,12 +245,14 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     with folder_lock(out, "mmtool run"):  # a second run into the folder meanwhile is refused
         return _run_stages(manifest, out, kinds, quick=quick, jobs=jobs, axis=axis, seed=seed, lf_method=lf_method,
                            experiments=experiments, runs=runs, starts=starts, robot_period=robot_period,
-                           robot_delay=robot_delay, progress=progress)
+                           robot_delay=robot_delay, contact_states=contact_states,
+                           min_disk_margin=min_disk_margin, progress=progress)
 
 
 def _run_stages(manifest, out: Path, kinds: tuple[str, ...], *, quick: bool, jobs: int, axis: str, seed: int,
                 lf_method: str, experiments, runs: int | None, starts: int | None, robot_period: float | None,
-                robot_delay: float | None, progress: Progress | None) -> RunResult:
+                robot_delay: float | None, contact_states: str | None, min_disk_margin: float | None,
+                progress: Progress | None) -> RunResult:
     """The stages of :func:`run_pipeline` (its options checked) in the locked folder ``out``."""
     from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
                            write_experiments, write_identify_results, write_tune)

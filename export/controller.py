@@ -19,6 +19,7 @@ from typing import Any, Mapping
 from ..architectures.discrete import INITIAL_STATE, DiscreteController, discretize
 from ..architectures.registry import get
 from ..architectures.spec import COMMANDS, SIGNALS
+from ..io import check_writable  # noqa: F401 - part of this module's interface (its home: mmtool.io)
 from ..contract import read_gains
 from ..errors import OptionError
 from ..io import atomic_write_text, read_json, write_json
@@ -211,25 +212,3 @@ def write_export(export: ControllerExport, out: str | os.PathLike, fmt: str) -> 
     return (atomic_write_text(paths[0], header), atomic_write_text(paths[1], source))
 
 
-def check_writable(path: str | os.PathLike) -> None:
-    """Refuse an output that cannot be written (missing folder, a folder, no permission) before
-    anything is written; :class:`~mmtool.errors.DataError` naming the file and the fix."""
-    from ..errors import DataError
-
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise DataError(f"{path}: folder {folder} does not exist; create it or choose another output path")
-    if path.is_dir():
-        raise DataError(f"{path}: is a folder; give the output a file name")
-    if not os.access(folder, os.W_OK):
-        raise DataError(f"{path}: cannot write in {folder} (permission denied); choose a writable output folder")
-    import tempfile
-
-    try:  # what the atomic write will do first (root passes os.access where the file system refuses)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as e:
-        raise DataError(f"{path}: cannot write in {folder} ({e.strerror or e}); choose a writable output "
-                        f"folder") from None
-    os.close(fd)
-    os.unlink(tmp)

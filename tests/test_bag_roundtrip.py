@@ -121,7 +121,7 @@ def test_default_plant_bag_route_against_csv_route(tmp_path):
 
 
 @pytest.mark.parametrize("args, match", [
-    (["--format", "mcap", "--clock-jitter", "-1e-4"], "--clock-jitter: must be a finite time >= 0"),
+    (["--format", "mcap", "--clock-jitter", "-1e-4"], "--clock-jitter -0.0001: outside [0, 1] s"),
     (["--format", "mcap", "--clock-jitter", "0.001"], "at most a twelfth of the robot period"),
     (["--clock-jitter", "1e-4"], "applies to --format mcap only"),
     (["--format", "rosbag"], "--format: unknown value 'rosbag'; use csv or mcap"),

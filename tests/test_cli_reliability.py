@@ -102,7 +102,7 @@ ERRORS = [
     pytest.param(["emulate", "identification", "{d}/missing.json", "--out", "{d}/e"], 1,
                  r"missing\.json: plant JSON not found", id="emulate-missing-plant"),
     pytest.param(["emulate", "identification", "{d}/plant.json", "--out", "{d}/e", "--positions", "0"], 2,
-                 r"--positions 0: must be in 1\.\.27", id="emulate-positions"),
+                 r"--positions 0: outside \[1, 27\]", id="emulate-positions"),
     pytest.param(["tune", "{d}/missing.json", "--arch", "rb"], 1, r"missing\.json: plant JSON not found",
                  id="tune-missing-plant"),
     pytest.param(["tune", "{d}/plant.json", "--arch", "ff"], 2, r"--arch: architecture 'ff' unknown; use one of", id="tune-arch"),

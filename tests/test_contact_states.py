@@ -195,7 +195,7 @@ def test_the_disk_margin_floor_is_a_requirement_of_the_tuning(tmp_path):
 
 @pytest.mark.parametrize("args, match", [
     (["--contact-states", "sliding"], r"--contact-states: 'sliding' is not a contact state"),
-    (["--min-disk-margin", "2.5"], r"--min-disk-margin 2.5: the balanced disk margin alpha must lie in \(0, 2\)"),
+    (["--min-disk-margin", "2.5"], r"--min-disk-margin 2.5: outside \[0, 2\)"),
     (["--min-disk-margin", "0"], r"--min-disk-margin 0.0: the balanced disk margin"),
 ], ids=["bad-state", "alpha-too-large", "alpha-zero"])
 def test_cli_refuses_bad_contact_options(args, match):

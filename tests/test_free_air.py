@@ -232,10 +232,9 @@ def test_cli_free_air_step_and_the_report_page(files, tmp_path):
 
 @pytest.mark.parametrize("args,match", [
     (["free-air-holt"], "experiment 'free-air-holt' unknown"),
-    (["free-air-hold", "--axis", "w"], "--axis 'w'"),
     (["free-air-hold", "--axis", "y", "UNIFIED_X"], "no unified gains for axis 'y'"),
     (["free-air-step", "--runs", "0"], "--runs 0"),
-], ids=["unknown-kind", "unknown-axis", "no-gains-for-axis", "zero-runs"])
+], ids=["unknown-kind", "no-gains-for-axis", "zero-runs"])
 def test_cli_errors_are_one_line(files, tmp_path, args, match):
     kind, *rest = args
     gains = [str(files / "unified.json")] if "UNIFIED_X" in rest else [str(files / "rb.json")]
@@ -245,3 +244,10 @@ def test_cli_errors_are_one_line(files, tmp_path, args, match):
     msg = res.output.strip().splitlines()
     assert len(msg) == 1 and match in msg[0] and "Traceback" not in res.output
     assert not (tmp_path / "o.json").exists()
+
+
+def test_cli_an_axis_the_plant_lacks_is_a_plant_error(files, tmp_path):
+    res = runner.invoke(app, ["experiment", "free-air-hold", PLANT_FILE, str(files / "rb.json"), "--json",
+                              str(tmp_path / "o.json"), "--axis", "w"])
+    assert res.exit_code == 1, res.output  # a plant error, as in tune (docs/errors.md; issue 23 item 6)
+    assert "axis 'w' (--axis) not in the plant" in res.output and not (tmp_path / "o.json").exists()

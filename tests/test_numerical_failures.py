@@ -155,7 +155,8 @@ def test_cli_non_converged_fit_is_visible(noisy_csv, tmp_path, monkeypatch):
     assert r.exit_code == 0, r.output
     assert re.search(r"NOT converged \(SRIVC \(n=2, m=0\), 1 iterations: did not converge in 1 iterations",
                      r.stdout)
-    assert "warning: SRIVC did not converge" in r.stdout
+    assert "mmtool: warning: lowpass2 fit of" in r.stderr and "SRIVC did not converge" in r.stderr
+    assert "warning" not in r.stdout  # every warning on stderr (docs/errors.md)
     d = json.loads(out.read_text())
     assert d["converged"] is False and "did not converge" in d["message"]
     assert any("did not converge" in w for w in d["warnings"])
@@ -299,8 +300,8 @@ def test_abscissa_margin_no_design_meets():
 
 def test_cli_tune_absurd_margin_exit_3(plant_file, tmp_path):
     out = tmp_path / "t.json"
-    r = _cli("tune", plant_file, "--arch", "unified", "--abscissa", "-1e5", "--json", out)
-    _one_error(r, 3, r"stability margin -100000 1/s needs w_co,F >= .*use a smaller margin")
+    r = _cli("tune", plant_file, "--arch", "unified", "--abscissa", "-5e3", "--json", out)  # -1e5: outside the range
+    _one_error(r, 3, r"stability margin -5000 1/s needs w_co,F >= .*use a smaller margin")
     assert not out.exists()
 
 
