@@ -794,11 +794,13 @@ def hinfstruct_cmd(
         r = hinfstruct(pr.plant(), ctrl, starts=starts, seed=seed, abscissa_max=abscissa_max,
                        max_iter=max_iter, jobs=jobs, progress=progress)
     K = ctrl.placements[0][0].matrix(r.values)
-    out = {"problem": problem, "gamma": r.gamma, "K": K.tolist(), "stable": r.stable,
+    out = {"problem": problem, "gamma": r.gamma, "gamma_ab13dd": r.gamma_ab13dd, "certified": r.certified,
+           "K": K.tolist(), "stable": r.stable,
            "seconds": r.seconds, "published": dict(pr.published), "abscissa": r.abscissa,
            "abscissa_max": abscissa_max, "margin_met": r.margin_met, "peak_hz": r.peak_hz,
            "starts": starts, "seed": seed, "start_gammas": list(r.starts), "message": r.message,
-           "method": "nonsmooth BFGS on the exact norm (SLICOT ab13dd), casadi derivatives"}
+           "method": "nonsmooth BFGS on the exact norm (SLICOT ab13dd, certified by the Hamiltonian), "
+                     "casadi derivatives"}
     if json_out is not None:
         write_json(json_out, out)
     pub = ", ".join(f"{k} {v:g}" for k, v in pr.published.items() if isinstance(v, (int, float)))

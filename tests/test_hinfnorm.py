@@ -156,4 +156,5 @@ def test_conversions_and_errors():
     with pytest.raises(DataError, match="NaN"):
         hinf_norm((np.array([[np.nan]]), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))))
     d = hinf_norm(1 / (s + 1)).to_dict()
-    assert set(d) == {"gamma", "peak_w", "peak_hz", "stable", "abscissa", "method"}
+    assert set(d) == {"gamma", "peak_w", "peak_hz", "stable", "abscissa", "method", "certified", "gamma_ab13dd"}
+    assert d["certified"] and d["gamma"] == d["gamma_ab13dd"]

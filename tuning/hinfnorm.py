@@ -6,6 +6,15 @@ the Hamiltonian, with the peak frequency.  :func:`hinf_norm_bisection` is an
 independent implementation of the Bruinsma-Steinbuch iteration in numpy, used
 as a cross-check in the tests and as the fallback when slycot fails.
 
+AB13DD can miss the global peak (it did on COMPleib DIS5, 3 % low at the optimizer's design,
+at every tolerance and equilibration setting), and a norm that is too low is the one thing an
+H-infinity tool must not report.  :func:`certify_norm` therefore confirms a value ``gamma``
+by a second method: the Hamiltonian ``H(gamma (1 + tol))`` (below) has no imaginary-axis
+eigenvalue, which proves ``||G||_inf < gamma (1 + tol)``; where it has, ``sigma_max`` at
+those frequencies and at the midpoints between them raises ``gamma`` and the check is
+repeated (the Boyd-Balakrishnan / Bruinsma-Steinbuch iteration, started from the value being
+checked), so the result is always an upper bound confirmed by the Hamiltonian.
+
 Stability is a separate question.  ``AB13DD`` computes the **L-infinity** norm
 (the peak of ``sigma_max(G(j w))`` over all real ``w``), which is finite for
 any system without poles on the imaginary axis -- also for an unstable one, for
@@ -35,7 +44,8 @@ import numpy as np
 from ..errors import DataError, OptionError
 from ..lti.freqresp import StateSpaceResponse, check_abcd
 
-__all__ = ["NormResult", "hinf_norm", "hinf_norm_bisection", "spectral_abscissa", "as_abcd", "norm_of"]
+__all__ = ["NormResult", "CertifiedNorm", "certify_norm", "hinf_norm", "hinf_norm_bisection",
+           "spectral_abscissa", "as_abcd", "norm_of", "CERTIFY_TOL"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +69,12 @@ class NormResult:
         Spectral abscissa ``max Re(eig(A))`` [1/s] (``-inf`` for a static system).
     method : str
         ``"ab13dd"`` (SLICOT) or ``"bisection"`` (this module's fallback).
+    certified : bool
+        ``gamma`` was confirmed by the Hamiltonian (:func:`certify_norm`): ``||G||_inf <
+        gamma (1 + CERTIFY_TOL)``.
+    gamma_ab13dd : float
+        What AB13DD alone gave (a diagnostic; ``nan`` where it was not used): below ``gamma``
+        where AB13DD missed the global peak and the certificate raised it.
     """
 
     gamma: float
@@ -67,11 +83,14 @@ class NormResult:
     stable: bool
     abscissa: float
     method: str = "ab13dd"
+    certified: bool = False
+    gamma_ab13dd: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (non-finite floats become ``None`` in :func:`mmtool.io.write_json`)."""
         return {"gamma": self.gamma, "peak_w": self.peak_w, "peak_hz": self.peak_hz,
-                "stable": self.stable, "abscissa": self.abscissa, "method": self.method}
+                "stable": self.stable, "abscissa": self.abscissa, "method": self.method,
+                "certified": self.certified, "gamma_ab13dd": self.gamma_ab13dd}
 
 
 def as_abcd(sys: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -108,7 +127,7 @@ def spectral_abscissa(A: Any) -> float:
 
 
 def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True,
-              abscissa: float | None = None) -> NormResult:
+              abscissa: float | None = None, certify: bool = True) -> NormResult:
     """Exact H-infinity (L-infinity) norm of a continuous-time system and its peak frequency.
 
     Parameters
@@ -122,6 +141,11 @@ def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True,
     abscissa : float, optional, keyword-only
         The spectral abscissa of ``A`` [1/s] when the caller has it already (the optimizer's
         inner loop): it is not computed again.
+    certify : bool, keyword-only
+        Confirm AB13DD's value by the Hamiltonian at ``gamma (1 + CERTIFY_TOL)`` and raise it
+        where AB13DD missed the global peak (:func:`certify_norm`; one ``2n x 2n`` eigenvalue
+        problem where AB13DD was right).  ``False`` only in inner loops that certify their
+        results themselves.
 
     Returns
     -------
@@ -133,7 +157,10 @@ def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True,
     -----
     SLICOT AB13DD (slycot) is used; if it raises (rare, ill-conditioned
     Hamiltonians), :func:`hinf_norm_bisection` is used instead and ``method``
-    says so.
+    says so.  With ``certify`` the returned ``gamma`` is AB13DD's confirmed or raised by
+    :func:`certify_norm` (``gamma_ab13dd`` keeps AB13DD's); where no certificate can be had
+    (an ill-conditioned Hamiltonian), the larger of AB13DD's and the bisection's value with
+    ``certified`` False.
     """
     if not (0.0 <= tol < 1.0):
         raise OptionError(f"tol={tol!r}: the relative tolerance must satisfy 0 <= tol < 1; use e.g. 1e-10")
@@ -153,7 +180,15 @@ def hinf_norm(sys: Any, *, tol: float = 1e-10, equilibrate: bool = True,
     except Exception:  # slycot missing or numerical failure: the numpy implementation
         r = hinf_norm_bisection((A, B, C, D), tol=max(tol, 1e-12))
         return r
-    return NormResult(gamma, w, w / (2 * math.pi), stable, alpha, "ab13dd")
+    if not certify or not math.isfinite(gamma):
+        return NormResult(gamma, w, w / (2 * math.pi), stable, alpha, "ab13dd", False, gamma)
+    try:
+        c = certify_norm(A, B, C, D, gamma, w)
+    except np.linalg.LinAlgError:
+        b = hinf_norm_bisection((A, B, C, D), tol=max(tol, 1e-12))
+        g2, w2 = (b.gamma, b.peak_w) if b.gamma > gamma else (gamma, w)
+        return NormResult(g2, w2, w2 / (2 * math.pi), stable, alpha, "ab13dd", False, gamma)
+    return NormResult(c.gamma, c.peak_w, c.peak_w / (2 * math.pi), stable, alpha, "ab13dd", True, gamma)
 
 
 def _ab13dd(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, tol: float,
@@ -274,3 +309,145 @@ def hinf_norm_bisection(sys: Any, *, tol: float = 1e-10, max_iter: int = 100) ->
             break
         lb, wpk = float(vals[k]), float(mids[k])
     return NormResult(lb, wpk, wpk / (2 * math.pi), stable, alpha, "bisection")
+
+
+#: Relative margin of the Hamiltonian certificate (:func:`certify_norm`): a certified ``gamma``
+#: means ``||G||_inf < gamma (1 + CERTIFY_TOL)``, and ``gamma`` itself is ``sigma_max`` at a
+#: frequency, a lower bound.
+CERTIFY_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class CertifiedNorm:
+    """Result of :func:`certify_norm`.
+
+    Attributes
+    ----------
+    gamma : float
+        ``sigma_max(G(j peak_w))``, within ``tol`` of the norm: ``gamma <= ||G||_inf <
+        gamma (1 + tol)``, the upper bound confirmed by the Hamiltonian.
+    bound : float
+        The certified upper bound ``gamma (1 + tol)``.
+    peak_w : float
+        Frequency of ``gamma`` [rad/s] (``inf``: the high-frequency limit ``sigma_max(D)``).
+    checked : float
+        The value that was checked (e.g. AB13DD's).
+    raised : bool
+        The checked value was too low: the Hamiltonian at ``checked (1 + tol)`` had
+        imaginary-axis eigenvalues at which ``sigma_max`` exceeds it.
+    hamiltonians : int
+        Hamiltonian eigenvalue problems solved.
+    tol : float
+        The certificate's relative margin.
+    """
+
+    gamma: float
+    bound: float
+    peak_w: float
+    checked: float
+    raised: bool
+    hamiltonians: int
+    tol: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"gamma": self.gamma, "bound": self.bound, "peak_w": self.peak_w, "checked": self.checked,
+                "raised": self.raised, "hamiltonians": self.hamiltonians, "tol": self.tol}
+
+
+def _hamiltonian_eigs(A, B, C, D, g, eye_m, eye_p):
+    """Eigenvalues of the Hamiltonian ``H(g)`` of ``G = (A, B, C, D)`` (``g > sigma_max(D)``)."""
+    R = D.T @ D - g * g * eye_m
+    S = D @ D.T - g * g * eye_p
+    RiDt = np.linalg.solve(R, D.T)
+    RiBt = np.linalg.solve(R, B.T)
+    SiC = np.linalg.solve(S, C)
+    H = np.block([[A - B @ (RiDt @ C), -g * (B @ RiBt)],
+                  [g * (C.T @ SiC), -A.T + C.T @ (D @ RiBt)]])
+    if not np.all(np.isfinite(H)):
+        raise np.linalg.LinAlgError("Hamiltonian not finite")
+    return np.linalg.eigvals(H)
+
+
+def certify_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, gamma: float,
+                 peak_w: float = math.nan, *, tol: float = CERTIFY_TOL, max_iter: int = 60) -> CertifiedNorm:
+    """Confirm ``gamma`` as the L-infinity norm of ``G = (A, B, C, D)`` to ``tol``, raising it where it is low.
+
+    The Hamiltonian ``H(g)`` of :func:`hinf_norm_bisection` has an eigenvalue ``j w`` exactly
+    where some singular value of ``G(j w)`` equals ``g``.  With ``g = gamma (1 + tol)``: no
+    eigenvalue on the imaginary axis proves ``||G||_inf < g`` (for a stable ``A``; for an
+    unstable one the L-infinity norm).  Eigenvalues near the axis (``|Re| <= 1e-3 |lambda|``,
+    generous on purpose) are candidates; ``sigma_max`` is evaluated at each candidate's
+    frequency and at the midpoints between consecutive ones (Bruinsma-Steinbuch), and where
+    it exceeds ``gamma (1 + tol/2)``, ``gamma`` is raised to the largest value found and the
+    test repeats (the Boyd-Balakrishnan / Bruinsma-Steinbuch iteration, quadratically
+    convergent).  A candidate where ``sigma_max`` stays below is a rounding artefact, not a
+    crossing (at a true crossing ``sigma_max >= g``).  The system is balanced first (diagonal
+    similarity by powers of 2, which leaves the transfer function exact).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        Continuous-time system, consistent float matrices (``n, m, p >= 1``), no pole on the
+        imaginary axis.
+    gamma : float
+        The value to check (e.g. AB13DD's norm), >= 0.
+    peak_w : float, optional
+        Its frequency [rad/s], returned if ``gamma`` is confirmed.
+    tol : float, keyword-only
+        Relative margin of the certificate (> 0).
+    max_iter : int, keyword-only
+        Most Hamiltonian eigenvalue problems.
+
+    Returns
+    -------
+    CertifiedNorm
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        No certificate within ``max_iter`` Hamiltonians, or a singular one (a pole on the axis).
+    """
+    if not tol > 0:
+        raise OptionError(f"tol={tol!r}: the certificate's relative margin must be > 0, e.g. 1e-6")
+    import scipy.linalg
+
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    C = np.asarray(C, float)
+    D = np.asarray(D, float)
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    checked = float(gamma)
+    if n == 0 or m == 0 or p == 0:
+        d = float(np.linalg.norm(D, 2)) if D.size else 0.0
+        g = max(d, checked)
+        return CertifiedNorm(g, g * (1 + tol), math.inf, checked, d > checked * (1 + tol / 2), 0, tol)
+    _, (sc, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab = A * sc[None, :] / sc[:, None]
+    Bb = B / sc[:, None]
+    Cb = C * sc[None, :]
+    resp = StateSpaceResponse(Ab, Bb, Cb, D)
+    dnorm = float(np.linalg.norm(D, 2))
+    lb, wpk = checked, peak_w
+    if dnorm > lb:
+        lb, wpk = dnorm, math.inf
+    if lb <= 0.0:  # gamma 0: test at a tiny level (a zero system passes at once)
+        lb = max(float(np.max(resp.sigma_max(np.array([0.0, 1.0])))), 1e-300)
+        wpk = 0.0
+    eye_m, eye_p = np.eye(m), np.eye(p)
+    raised = False
+    for it in range(1, max_iter + 1):
+        g = lb * (1.0 + tol)
+        ev = _hamiltonian_eigs(Ab, Bb, Cb, D, g, eye_m, eye_p)
+        near = ev[(np.abs(ev.real) <= 1e-3 * np.abs(ev)) & (ev.imag >= 0)]
+        if near.size == 0:
+            return CertifiedNorm(lb, g, wpk, checked, raised, it, tol)
+        wi = np.unique(np.abs(near.imag))
+        test = np.concatenate([wi, 0.5 * (wi[:-1] + wi[1:])]) if wi.size > 1 else wi
+        vals = resp.sigma_max(test)
+        k = int(np.argmax(vals))
+        if not math.isfinite(vals[k]):
+            raise np.linalg.LinAlgError("a pole on the imaginary axis: no finite norm")
+        if vals[k] <= lb * (1.0 + 0.5 * tol):
+            return CertifiedNorm(lb, g, wpk, checked, raised, it, tol)
+        lb, wpk, raised = float(vals[k]), float(test[k]), True
+    raise np.linalg.LinAlgError(f"no Hamiltonian certificate within {max_iter} iterations (last level {lb:.9g})")

@@ -79,10 +79,14 @@ from ..architectures.controller import Controller
 from ..errors import OptionError, UnstableError
 from ..progress import report
 from .derivatives import abscissa_grad, sigma_max_at, sigma_max_grad
-from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
-from .hinfnorm import norm_of, spectral_abscissa
+from .generalized import GeneralizedPlant, closed_loop_norm, with_ny
+from .hinfnorm import certify_norm, norm_of, spectral_abscissa
 from .polish import minimax_sqp
+from .problem import ClosedLoopProblem, parameter_scales
 from .transform import BoundedTransform
+
+#: The problem type's former name here (tests and older callers).
+_Problem = ClosedLoopProblem
 
 __all__ = ["HinfstructResult", "hinfstruct", "resolve_jobs"]
 
@@ -96,10 +100,17 @@ class HinfstructResult:
     values : dict
         Every parameter's value (tuned and fixed), by name, SI units.
     gamma : float
-        Exact worst-case ``||T_zw||_inf`` over the plants (AB13DD on the
-        rebuilt closed loop); meaningful only if ``stable``.
+        Exact worst-case ``||T_zw||_inf`` over the plants on the rebuilt closed loop, certified:
+        AB13DD's value confirmed (or, where AB13DD missed the global peak, raised) by the
+        Hamiltonian at ``gamma (1 + 1e-6)`` (:func:`~mmtool.tuning.hinfnorm.certify_norm`);
+        meaningful only if ``stable``.
     gammas : tuple of float
-        Exact norm per plant.
+        Certified norm per plant.
+    gamma_ab13dd : float
+        What AB13DD alone gave for the worst plant (a diagnostic: below ``gamma`` where it missed
+        the peak).
+    certified : bool
+        Every plant's norm has its Hamiltonian certificate.
     stable : bool
         Every closed loop is stable.
     abscissa : float
@@ -122,6 +133,8 @@ class HinfstructResult:
     values: dict[str, float]
     gamma: float
     gammas: tuple[float, ...]
+    gamma_ab13dd: float
+    certified: bool
     stable: bool
     abscissa: float
     abscissa_max: float
@@ -139,66 +152,10 @@ class HinfstructResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"values": dict(self.values), "gamma": self.gamma, "gammas": list(self.gammas),
+                "gamma_ab13dd": self.gamma_ab13dd, "certified": self.certified,
                 "stable": self.stable, "abscissa": self.abscissa, "abscissa_max": self.abscissa_max,
                 "margin_met": self.margin_met, "peak_hz": self.peak_hz, "iterations": self.iterations,
                 "seconds": self.seconds, "message": self.message, "starts": list(self.starts)}
-
-
-class _Problem:
-    """Numerical closed-loop matrices and their parameter derivatives for all plants (casadi)."""
-
-    def __init__(self, plants: Sequence[GeneralizedPlant], controller: Controller,
-                 values: Mapping[str, float] | None = None):
-        import casadi as ca
-
-        self.controller = controller
-        self.free_idx = [k for k, p in enumerate(controller.params) if not p.fixed]
-        fixed_values = controller.values(values)
-        nf = len(self.free_idx)
-        xs = ca.SX.sym("theta", nf)
-        th = []
-        j = 0
-        for k, p in enumerate(controller.params):
-            if p.fixed:
-                th.append(ca.SX(fixed_values[p.name]))
-            else:
-                th.append(xs[j])
-                j += 1
-        theta = ca.vertcat(*th) if th else ca.SX(0, 1)
-        K = controller.ss(theta)
-        self.plants = plants
-        self.parts = [p.partition() for p in plants]
-        self.shapes = []
-        self._buffers = []
-        self._arg = np.zeros(nf)
-        for parts in self.parts:
-            Acl, Bcl, Ccl, Dcl = closed_loop(parts, K)
-            mats = [ca.SX(M) for M in (Acl, Bcl, Ccl, Dcl)]
-            vec = ca.vertcat(*[ca.vec(M) for M in mats])
-            jac = ca.jacobian(vec, xs)
-            self.shapes.append([M.shape for M in mats])
-            # dense outputs written straight into numpy arrays (casadi's FunctionBuffer): converting
-            # the DM results element by element cost more than evaluating them
-            dense = ca.Function("cl_dense", [xs], [ca.densify(vec), ca.densify(jac)])
-            buf, run = dense.buffer()
-            out_vec, out_jac = np.zeros(vec.shape[0]), np.zeros((nf, vec.shape[0]))
-            buf.set_arg(0, memoryview(self._arg))
-            buf.set_res(0, memoryview(out_vec))
-            buf.set_res(1, memoryview(out_jac))  # column-major (nvec x nf) = row-major (nf x nvec)
-            self._buffers.append((dense, buf, run, out_vec, out_jac))
-
-    def matrices(self, v: np.ndarray) -> list[tuple[list[np.ndarray], np.ndarray]]:
-        out = []
-        self._arg[:] = v
-        for (_, _, run, out_vec, out_jac), shapes in zip(self._buffers, self.shapes):
-            run()
-            vec, jac = out_vec.copy(), out_jac.T.copy()
-            mats, off = [], 0
-            for r, c in shapes:
-                mats.append(vec[off:off + r * c].reshape(c, r).T)  # casadi vec is column-major
-                off += r * c
-            out.append((mats, jac))
-        return out
 
 
 class _Objective:
@@ -210,6 +167,21 @@ class _Objective:
         self.phase = 1
         self.evals = 0
         self._peaks: list[float] | None = None  # per plant, the peak frequency of the latest exact evaluation
+        #: plants whose AB13DD value the Hamiltonian certificate raised at some point of this start:
+        #: from then on their norm is certified (and raised) at every evaluation
+        self.hard: set[int] = set()
+
+    def norm(self, p: int, mats: list[np.ndarray]) -> tuple[float, float]:
+        """``(gamma, peak_w)`` of plant ``p``'s closed loop: AB13DD, certified by the Hamiltonian for a
+        plant in :attr:`hard` (where AB13DD was caught missing the global peak)."""
+        g, w = norm_of(*mats, 1e-8)
+        if p in self.hard and math.isfinite(g):
+            try:
+                c = certify_norm(*mats, g, w)
+                g, w = c.gamma, c.peak_w
+            except np.linalg.LinAlgError:
+                pass
+        return g, w
 
     def state(self, x: np.ndarray) -> dict[str, Any]:
         v, dv = self.tr.to_v(x)
@@ -252,8 +224,8 @@ class _Objective:
                 if lb + pen > bound:
                     return lb + pen, None, st
         gams, peaks = [], []
-        for (mats, _), a in zip(st["res"], st["alphas"]):
-            g, w = norm_of(*mats, 1e-8)
+        for p, (mats, _) in enumerate(st["res"]):
+            g, w = self.norm(p, mats)
             if not math.isfinite(g):
                 return math.inf, np.zeros_like(x), st
             gams.append(g)
@@ -434,9 +406,10 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         threadpool_limits = None
     limiter = threadpool_limits(limits=1) if threadpool_limits is not None else _nullctx()
     with limiter:
-        prob = _Problem(plants, controller, values0)
-        tr = BoundedTransform(free)
+        prob = ClosedLoopProblem(plants, controller, values0)
         v0 = np.array([p.value for p in free], float)
+        # balancing: a parameter starting at 0 is tuned in the unit the problem gives it
+        tr = BoundedTransform(free, parameter_scales(prob, v0) if np.any(v0 == 0) else None)
         rng = np.random.default_rng(seed)
         xstarts = [tr.to_x(v0)] + [tr.random_x(rng, v0, spread) for _ in range(starts - 1)]
         best = None
@@ -459,11 +432,13 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
     values = dict(values0)
     for p, val in zip(free, v):
         values[p.name] = float(val)
-    norms = [closed_loop_norm(p, controller, values) for p in plants]
+    norms = [closed_loop_norm(p, controller, values) for p in plants]  # certified (hinf_norm)
     gammas = tuple(r.gamma for r in norms)
     k = int(np.argmax(gammas))
     alpha = max(r.abscissa for r in norms)
     return HinfstructResult(values=values, gamma=float(gammas[k]), gammas=gammas,
+                            gamma_ab13dd=float(max(r.gamma_ab13dd for r in norms)),
+                            certified=all(r.certified for r in norms),
                             stable=all(r.stable for r in norms), abscissa=float(alpha),
                             abscissa_max=abscissa_max,
                             margin_met=bool(alpha <= abscissa_max + 1e-6 * abs(abscissa_max)),
@@ -652,8 +627,17 @@ class _nullctx:
         return False
 
 
-def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float, max_iter: int, ftol: float):
-    """Phase 1 (abscissa below the margin) then phase 2 (penalized norm); returns (x, f, state, iters, msg)."""
+def _solve_one(prob: ClosedLoopProblem, tr: BoundedTransform, x0: np.ndarray, amax: float, max_iter: int,
+               ftol: float):
+    """Phase 1 (abscissa below the margin) then phase 2 (penalized norm), then the certificate;
+    returns (x, f, state, iters, msg).
+
+    The start's final point is certified: every plant's AB13DD norm there is checked by the
+    Hamiltonian (:func:`~mmtool.tuning.hinfnorm.certify_norm`).  Where the Hamiltonian raises it
+    (AB13DD missed the global peak), that plant's norm is certified at every evaluation from
+    then on and the descent goes on from the true value (at most :data:`CERTIFY_ROUNDS` times),
+    so ``f`` is a certified value.
+    """
     obj = _Objective(prob, tr, amax)
     st = obj.state(x0)
     x = x0
@@ -670,6 +654,47 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
     if not math.isfinite(f0):
         return x, math.inf, st, iters, "not stabilized"
     obj.mu = 10.0 * max(f0, 1e-12) / abs(amax)
+    x, f, st, iters, msg = _descend(obj, prob, tr, x, amax, max_iter, ftol, iters)
+    if not math.isfinite(f):
+        return x, f, st, iters, msg
+    for _ in range(CERTIFY_ROUNDS):
+        raised = _uncertified(obj, x)
+        if not raised:
+            break
+        obj.hard |= raised
+        obj._peaks = None
+        f_ab = f
+        f, _, st = obj(x)  # the true (certified) value at the point
+        msg = (f"{msg}; AB13DD missed the peak of plant(s) {sorted(raised)}: {f_ab:.6g} certified as "
+               f"{f:.6g}, descent goes on")
+        xn, fn, stn, iters, msg2 = _descend(obj, prob, tr, x, amax, max_iter, ftol, iters)
+        if math.isfinite(fn) and fn < f:
+            x, f, st = xn, fn, stn
+            msg = f"{msg}: {msg2}"
+    return x, f, st, iters, msg
+
+
+def _uncertified(obj: _Objective, x: np.ndarray) -> set[int]:
+    """The plants whose AB13DD norm at ``x`` the Hamiltonian certificate raises (not in ``obj.hard``)."""
+    st = obj.state(x)
+    out = set()
+    for p, (mats, _) in enumerate(st["res"]):
+        if p in obj.hard:
+            continue
+        g, w = norm_of(*mats, 1e-8)
+        try:
+            if certify_norm(*mats, g, w).raised:
+                out.add(p)
+        except np.linalg.LinAlgError:
+            continue
+    return out
+
+
+def _descend(obj: _Objective, prob: ClosedLoopProblem, tr: BoundedTransform, x: np.ndarray, amax: float,
+             max_iter: int, ftol: float, iters: int):
+    """Phase 2 from a point that meets the margin: BFGS restarts, then the SQP polish rounds;
+    returns (x, f, state, iters, msg) (``f = inf``: the margin was not met)."""
+    obj.phase = 2
     msg = ""
     f_prev = math.inf
     for _ in range(6):
@@ -691,7 +716,7 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
     # polish again, up to POLISH_ROUNDS polishes, while they improve
     for rnd in range(POLISH_ROUNDS):
         try:
-            xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol)
+            xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol, hard=frozenset(obj.hard))
         except np.linalg.LinAlgError:  # e.g. a pole met exactly on a grid frequency: keep the BFGS point
             xs, fs, its = x, math.inf, 0
         iters += its
@@ -713,6 +738,10 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
         x, f, st = xb, fb, stb
         msg = f"{msg}; BFGS {fb:.6g}"
     return x, f, st, iters, msg
+
+
+#: Most times a start's final point is certified, found low and descended from again (:func:`_solve_one`).
+CERTIFY_ROUNDS = 3
 
 
 #: Most SQP polishes of one start (:func:`_solve_one`), with a BFGS run between two: where the

@@ -39,7 +39,7 @@ from .hinfnorm import hinf_norm
 from .transform import BoundedTransform
 
 if TYPE_CHECKING:
-    from .hinfstruct import _Problem
+    from .problem import ClosedLoopProblem
 
 __all__ = ["minimax_sqp"]
 
@@ -161,15 +161,19 @@ class _QP:
         return z[:n], f0 + z[n], lam, ok
 
 
-def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float, max_iter: int,
-                ftol: float) -> tuple[np.ndarray, float, int]:
+def minimax_sqp(prob: ClosedLoopProblem, tr: BoundedTransform, x: np.ndarray, amax: float, max_iter: int,
+                ftol: float, *, hard: frozenset[int] = frozenset()) -> tuple[np.ndarray, float, int]:
     """Trust-region SQP on the active peaks (epigraph form over the enriched frequency set).
 
     Each iteration linearizes every local peak of every plant within 50 % of the worst one and
     the rightmost closed-loop eigenvalues, solves the QP (casadi conic, DAQP or HiGHS) with a
     damped-BFGS Hessian of the Lagrangian, and accepts the step if the exact worst-case norm
     (AB13DD) decreases with the margin kept (a step that breaks the margin is first re-solved with the
-    margin rows corrected for its curvature, up to 3 times).  Returns (x, f, iterations).
+    margin rows corrected for its curvature, up to 3 times).  The plants in ``hard`` (where
+    AB13DD was caught missing the global peak) have their norm certified by the Hamiltonian at
+    every evaluation (:func:`~mmtool.tuning.hinfnorm.hinf_norm` with ``certify``); the others
+    use AB13DD alone, the start's final point being certified by the caller.  Returns (x, f,
+    iterations).
     """
     n = x.size
     kpk, keig = 12, 6
@@ -179,8 +183,8 @@ def minimax_sqp(prob: _Problem, tr: BoundedTransform, x: np.ndarray, amax: float
         v, dv = tr.to_v(x)
         res = prob.matrices(v)
         f, alpha, per = -math.inf, -math.inf, []
-        for mats, jac in res:
-            r = hinf_norm(tuple(mats), tol=1e-10)
+        for p, (mats, jac) in enumerate(res):
+            r = hinf_norm(tuple(mats), tol=1e-10, certify=p in hard)
             if not math.isfinite(r.gamma) or not r.stable:
                 return None
             f = max(f, r.gamma)

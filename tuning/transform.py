@@ -29,11 +29,13 @@ class BoundedTransform:
     bounds: ``v = lo + (hi - lo) (sin x + 1) / 2``; lower only:
     ``v = lo + s (sqrt(x^2 + 1) - 1)``; upper only: ``v = hi - s (sqrt(x^2 + 1) - 1)``
     (MINUIT, with a scale); unbounded: ``v = s x``.  The scale ``s`` is the magnitude of the
-    initial value (1 if it is 0) so that ``x`` is of order one: give initial values of the
-    right order of magnitude.
+    initial value so that ``x`` is of order one: give initial values of the right order of
+    magnitude.  For an initial value of 0 it is ``zero_scale`` (the optimizer passes
+    :func:`~mmtool.tuning.problem.parameter_scales`, the unit the problem itself gives the
+    parameter), or 1.
     """
 
-    def __init__(self, params: Sequence[TunableParam]):
+    def __init__(self, params: Sequence[TunableParam], zero_scale: Sequence[float] | None = None):
         self.params = tuple(params)
         n = len(self.params)
         self.log = np.array([p.log for p in self.params], bool)
@@ -47,10 +49,12 @@ class BoundedTransform:
         self.kind[flo & fhi] = 1
         self.kind[flo & ~fhi] = 2
         self.kind[~flo & fhi] = 3
-        self.scale = np.ones(n)
+        self.scale = np.ones(n) if zero_scale is None else np.array(zero_scale, float).reshape(n)
         for i, p in enumerate(self.params):
             if self.kind[i] in (0, 2, 3) and not p.log and p.value != 0.0:
                 self.scale[i] = abs(p.value)
+            elif self.kind[i] == 1 or p.log:
+                self.scale[i] = 1.0
         self._spec = tuple((int(k), float(a), float(b), float(c), bool(g))
                            for k, a, b, c, g in zip(self.kind, self.lo, self.hi, self.scale, self.log))
 
@@ -100,7 +104,7 @@ class BoundedTransform:
     def random_x(self, rng: np.random.Generator, v0: np.ndarray, spread: float) -> np.ndarray:
         """A random start around ``v0``: ``spread * N(0, 1)`` decades for log parameters,
         uniform between two bounds closer than 20 such steps, ``v0 + spread * |v0| * N(0, 1)``
-        otherwise (``|v0|`` -> 1 if ``v0 = 0``; clipped to the bounds)."""
+        otherwise (``|v0|`` -> the parameter's scale if ``v0 = 0``; clipped to the bounds)."""
         x0 = self.to_x(v0)
         x = x0.copy()
         for i, p in enumerate(self.params):
@@ -112,7 +116,7 @@ class BoundedTransform:
                 u = min(max(u, self.lo[i]), self.hi[i])
                 x[i] = _one(self, i, math.exp(u))
             else:
-                val = v0[i] + spread * (abs(v0[i]) if v0[i] != 0 else 1.0) * rng.normal()
+                val = v0[i] + spread * (abs(v0[i]) if v0[i] != 0 else self.scale[i]) * rng.normal()
                 val = min(max(val, p.lower), p.upper)
                 x[i] = _one(self, i, val)
         return x
