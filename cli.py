@@ -763,7 +763,10 @@ def hinfstruct_cmd(
     problems: Path = typer.Argument(..., help="Problems file (JSON, format of sof_compleib.json)."),
     problem: str = typer.Option(..., "--problem", help="Name of the problem in the file."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
-    starts: int = typer.Option(8, "--starts", help="Number of starts (first from K = 0, the others random)."),
+    starts: int = typer.Option(0, "--starts", help="Number of starts (first from K = 0, the others random); "
+                               "0: from the problem's size (16 for small problems, else 8)."),
+    restarts: int = typer.Option(-1, "--restarts", help="Rounds of restarts while the starts disagree "
+                                 "(-1: from the problem's size, at most 2; 0: none)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random starts."),
     abscissa_max: float = typer.Option(-1e-3, "--abscissa-max",
                                        help="Required closed-loop spectral abscissa [1/s] (< 0)."),
@@ -777,8 +780,10 @@ def hinfstruct_cmd(
     from .tuning.compleib import load_sof_problems
     from .tuning.hinfstruct import hinfstruct
 
-    if starts < 1:
-        raise OptionError(f"--starts={starts}: need at least 1 start")
+    if starts < 0:
+        raise OptionError(f"--starts={starts}: need at least 1 start, or 0 to choose from the problem")
+    if restarts < -1:
+        raise OptionError(f"--restarts={restarts}: give a number of rounds >= 0, or -1 to choose from the problem")
     if max_iter < 1:
         raise OptionError(f"--max-iter={max_iter}: need at least 1 iteration")
     if jobs < 0:
@@ -792,20 +797,20 @@ def hinfstruct_cmd(
     ctrl = pr.controller()
     with progress_renderer() as progress:
         r = hinfstruct(pr.plant(), ctrl, starts=starts, seed=seed, abscissa_max=abscissa_max,
-                       max_iter=max_iter, jobs=jobs, progress=progress)
+                       max_iter=max_iter, jobs=jobs, restarts=restarts, progress=progress)
     K = ctrl.placements[0][0].matrix(r.values)
     out = {"problem": problem, "gamma": r.gamma, "gamma_ab13dd": r.gamma_ab13dd, "certified": r.certified,
            "K": K.tolist(), "stable": r.stable,
            "seconds": r.seconds, "published": dict(pr.published), "abscissa": r.abscissa,
            "abscissa_max": abscissa_max, "margin_met": r.margin_met, "peak_hz": r.peak_hz,
-           "starts": starts, "seed": seed, "start_gammas": list(r.starts), "message": r.message,
+           "starts": len(r.starts), "seed": seed, "start_gammas": list(r.starts), "message": r.message,
            "method": "nonsmooth BFGS on the exact norm (SLICOT ab13dd, certified by the Hamiltonian), "
                      "casadi derivatives"}
     if json_out is not None:
         write_json(json_out, out)
     pub = ", ".join(f"{k} {v:g}" for k, v in pr.published.items() if isinstance(v, (int, float)))
     echo(f"{problem}: gamma = {r.gamma:.6g} ({'stable' if r.stable else 'UNSTABLE'}, abscissa "
-         f"{r.abscissa:.3g} 1/s), {r.seconds:.2f} s, {starts} starts" + (f"; published: {pub}" if pub else ""))
+         f"{r.abscissa:.3g} 1/s), {r.seconds:.2f} s, {len(r.starts)} starts" + (f"; published: {pub}" if pub else ""))
     if json_out is not None:
         echo(f"wrote {json_out}")
 

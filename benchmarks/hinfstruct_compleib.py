@@ -163,6 +163,136 @@ def part0(only: list[str] | None, jobs: int, rev: str) -> None:
     print("ratio: new gamma / baseline gamma (<= 1: as good or better)\n")
 
 
+WIDE = ROOT.parent / "shared" / "benchmarks" / "sof_compleib_wide.json"
+WIDE_REF = "best_known_with_abscissa_le_-1e-3"
+#: Relative shortfall of a reported gamma below the verified norm that counts as too low: the norms
+#: of loops with gains of 1e7 (NN1, HE1) differ by a few 1e-6 between methods (rounding in G(jw)).
+LOW_TOL = 1e-5
+
+
+def _reference(pr) -> float:
+    """The value a problem is compared with: the best published one (``sof_compleib.json``), or the wide
+    file's best known with the default margin (``nan``: none, REA4)."""
+    ref = getattr(pr, "_wide_ref", None)
+    if ref is not None:
+        return ref
+    pub = [v for v in pr.published.values() if isinstance(v, (int, float))]
+    return min(pub) if pub else math.nan
+
+
+def verify(pr, K: np.ndarray) -> tuple[float, bool, float]:
+    """The closed loop of ``K`` checked without AB13DD: (norm, stable, abscissa).  The norm is the larger of
+    the numpy Bruinsma-Steinbuch iteration (:func:`hinf_norm_bisection`, its own test frequencies) and a
+    dense sweep of ``sigma_max`` (4000 log-spaced points over the poles' range plus the poles' frequencies)."""
+    from mmtool.lti.freqresp import sigma_max
+
+    M = pr.matrices
+    cl = (M["A"] + M["B"] @ K @ M["C"], M["B1"] + M["B"] @ K @ M["D21"],
+          M["C1"] + M["D12"] @ K @ M["C"], M["D11"] + M["D12"] @ K @ M["D21"])
+    lam = np.linalg.eigvals(cl[0])
+    alpha = float(lam.real.max())
+    if alpha >= 0:
+        return math.inf, False, alpha
+    b = hinf_norm_bisection(cl, tol=1e-10).gamma
+    mag = np.abs(lam[np.abs(lam) > 0])
+    lo, hi = (mag.min() / 100, mag.max() * 100) if mag.size else (1e-3, 1e3)
+    w = np.concatenate([[0.0], np.logspace(np.log10(lo), np.log10(hi), 4000), np.abs(lam.imag)])
+    sw = float(np.max(sigma_max(*cl, w)))
+    return max(b, sw, float(np.linalg.norm(cl[3], 2))), True, alpha
+
+
+def load_wide(only: list[str] | None):
+    """Both files' problems, in order: (file, name, problem with its reference)."""
+    out = []
+    for f in (FILE, WIDE):
+        if not f.is_file():
+            print(f"{f} is absent: skipped")
+            continue
+        data = read_json(f)
+        probs = load_sof_problems(data, source=str(f))
+        for name, pr in probs.items():
+            if only and name not in only:
+                continue
+            if f == WIDE:
+                ref = (data["problems"][name].get("reference") or {}).get(WIDE_REF)
+                object.__setattr__(pr, "_wide_ref", math.nan if ref is None else float(ref))
+            out.append((f, name, pr))
+    return out
+
+
+def part_wide(only: list[str] | None, jobs: int, rev: str | None, extra: list[str]) -> None:
+    """Both problem files through ``mmtool hinfstruct`` (defaults), this tree and, interleaved per problem,
+    the baseline revision; every K verified by :func:`verify`."""
+    from _baseline import checkout, load, run_cli
+
+    base = checkout(rev) if rev else None
+    rows = load_wide(only)
+    print(f"mmtool hinfstruct at its defaults (8 starts, seed 0, abscissa <= -1e-3, --jobs {jobs}"
+          f"{' ' + ' '.join(extra) if extra else ''}), both files; baseline {rev or '(none)'} interleaved; "
+          f"ratio = verified gamma / reference (six: best published; wide: {WIDE_REF})")
+    hdr = (f"{'problem':8} {'n':>3} {'gamma':>12} {'verified':>12} {'ab13dd':>12} {'reference':>12} {'ratio':>7} "
+           f"{'t [s]':>6} | {'base gamma':>12} {'base verif.':>12} {'ratio':>7} {'t [s]':>6} | load")
+    print(hdr)
+    print("-" * len(hdr))
+    tot = {"new": [0.0, 0.0], "base": [0.0, 0.0]}
+    stats = {"new": [], "base": []}
+    for f, name, pr in rows:
+        args = ["hinfstruct", str(f), "--problem", name, "--jobs", str(jobs)]
+        ld = load()
+        cells = {}
+        for who, pp, a in (("new", None, args + extra), ("base", base, args)):
+            if who == "base" and base is None:
+                continue
+            try:
+                wall, d = run_cli(pp, a)
+            except Exception:  # noqa: BLE001 - a failure (e.g. not stabilized) is a row, not the end
+                cells[who] = (math.inf, math.inf, math.nan, math.nan)
+                stats[who].append((name, math.nan))
+                continue
+            K = np.array(d["K"], float)
+            g_ver, stable, _ = verify(pr, K)
+            ref = _reference(pr)
+            if not stable:
+                ratio = math.inf
+            elif math.isfinite(ref) and ref < 1e-6:   # AC1, UWV: infimum 0, absolute tolerance
+                ratio = 1.0 if g_ver <= ref + 1e-9 else math.inf
+            else:
+                ratio = g_ver / ref if math.isfinite(ref) else math.nan
+            cells[who] = (d["gamma"], g_ver, d.get("gamma_ab13dd", d["gamma"]), ratio, d["seconds"])
+            tot[who][0] += d["seconds"]
+            tot[who][1] += wall
+            stats[who].append((name, ratio))
+        n, ref = pr.n, _reference(pr)
+        line = f"{name:8} {n:>3}"
+        for who in ("new", "base"):
+            if who not in cells:
+                continue
+            c = cells[who]
+            if len(c) == 4:
+                line += f" {'failed':>12} {'':>12}" + (f" {'':>12} {ref:12.7g}" if who == "new" else "") + f" {'':>7} {'':>6}"
+            else:
+                g, gv, gab, ratio, sec = c
+                flag = "!" if g < gv * (1 - LOW_TOL) else " "
+                if who == "new":
+                    line += f" {g:12.7g}{flag}{gv:11.7g} {gab:12.7g} {ref:12.7g} {ratio:7.4f} {sec:6.2f}"
+                else:
+                    line += f" | {g:12.7g}{flag}{gv:11.7g} {ratio:7.4f} {sec:6.2f}"
+        print(line + f" | {ld}", flush=True)
+    print(f"! = the reported gamma is more than {LOW_TOL:g} (relative) below the verified norm: a too low result")
+    for who in ("new", "base"):
+        if not stats[who]:
+            continue
+        wide = [r for nm, r in stats[who] if nm in {x[1] for x in rows if x[0] == WIDE}
+                and math.isfinite(_reference(next(x[2] for x in rows if x[1] == nm)))]
+        six = [r for nm, r in stats[who] if nm in {x[1] for x in rows if x[0] == FILE}]
+        ok = sum(1 for r in wide if r <= 1.01)
+        bad = sum(1 for r in wide if not r <= 1.05)
+        print(f"{who:4}: wide {ok} of {len(wide)} within 1.01x, {bad} above 1.05x (or not stabilized); six "
+              f"within 1.01x: {sum(1 for r in six if r <= 1.01)} of {len(six)}; worst "
+              f"{max([r for r in wide + six if math.isfinite(r)] or [math.nan]):.4f}; total hinfstruct seconds "
+              f"{tot[who][0]:.1f}, wall with process start {tot[who][1]:.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--starts", type=int, default=8)
@@ -171,7 +301,15 @@ def main() -> None:
     ap.add_argument("--cli", action="store_true", help="part 0 only: the CLI against the baseline revision")
     ap.add_argument("--jobs", type=int, default=0)
     ap.add_argument("--baseline-rev", default="522d187")
+    ap.add_argument("--wide", action="store_true",
+                    help="both problem files at the defaults, every K verified, against --baseline-rev")
+    ap.add_argument("--no-baseline", action="store_true", help="--wide without the baseline")
+    ap.add_argument("--extra", default="", help="--wide: further CLI options for this tree, e.g. '--starts 16'")
     a = ap.parse_args()
+    if a.wide:
+        part_wide([p for p in a.problems.split(",") if p] or None, a.jobs,
+                  None if a.no_baseline else a.baseline_rev, a.extra.split())
+        return
     if a.cli:
         if not FILE.is_file():
             raise SystemExit(f"{FILE} is absent")

@@ -63,9 +63,10 @@ def test_compleib_ac2(shared_benchmarks, tmp_path):
      r"problem 'T1': missing matrices \['C'\]"),
     ({"problems": {"T1": dict(TINY["problems"]["T1"], B=[[1.0, 2.0], [3.0, 4.0]])}}, ["--problem", "T1"], 1,
      r"problem 'T1': B has shape \(2, 2\), expected \(1, 2\)"),
-    (TINY, ["--problem", "T1", "--starts", "0"], 2, r"--starts=0: need at least 1 start"),
+    (TINY, ["--problem", "T1", "--starts", "-1"], 2, r"--starts=-1: need at least 1 start, or 0 to choose"),
+    (TINY, ["--problem", "T1", "--restarts", "-2"], 2, r"--restarts=-2: give a number of rounds >= 0, or -1"),
     (TINY, ["--problem", "T1", "--abscissa-max", "0.5"], 2, r"--abscissa-max=0.5: the stability margin must be negative"),
-], ids=["unknown-problem", "malformed-json", "no-problems", "missing-matrix", "bad-shape", "bad-starts",
+], ids=["unknown-problem", "malformed-json", "no-problems", "missing-matrix", "bad-shape", "bad-starts", "bad-restarts",
         "bad-margin"])
 def test_errors(tmp_path, content, args, code, pattern):
     p = write(tmp_path, content)

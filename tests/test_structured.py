@@ -263,8 +263,8 @@ def test_error_messages():
     gp, ctrl = siso_plant(), pdt1_controller()
     with pytest.raises(OptionError, match="abscissa_max=0.1"):
         hinfstruct(gp, ctrl, abscissa_max=0.1)
-    with pytest.raises(OptionError, match="starts=0"):
-        hinfstruct(gp, ctrl, starts=0)
+    with pytest.raises(OptionError, match="starts=-1"):
+        hinfstruct(gp, ctrl, starts=-1)
     with pytest.raises(DataError, match="nu=1 controls but the controller drives 2"):
         hinfstruct(gp, Controller([(StaticGain("K", 2, 1), 0, [0, 1])], ny=1, nu=2))
 

@@ -334,7 +334,8 @@ def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -ma
 def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller: Controller, *,
                starts: int = 8, seed: int = 0, abscissa_max: float = -0.05,
                init: Mapping[str, float] | None = None, max_iter: int = 200,
-               spread: float = 1.0, ftol: float = 1e-8, jobs: int = 1, progress=None) -> HinfstructResult:
+               spread: float = 1.0, ftol: float = 1e-8, jobs: int = 1, restarts: int = 0,
+               progress=None) -> HinfstructResult:
     """Tune a fixed-structure controller: minimize the worst-case ``||T_zw||_inf`` over plants.
 
     Parameters
@@ -346,7 +347,8 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         Tunable structure; its parameters' values are the first start.
     starts : int, keyword-only
         Number of starts: the first from ``init`` / the initial values, the others random
-        (seeded) around them.
+        (seeded) around them; ``0``: from the problem's size (:func:`auto_starts`: 16 for small
+        problems, else 8).
     seed : int, keyword-only
         Seed of the random starts.
     abscissa_max : float, keyword-only
@@ -365,6 +367,12 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         platform forks).  This process works on the starts too, and it forks only where a
         start is slow enough for the parallel run to save more than the fork costs
         (:data:`FORK_COST_S`, :func:`_run_starts`).  The result does not depend on it.
+    restarts : int, keyword-only
+        Rounds of ``max(4, starts // 2)`` more starts (half around the best point so far, half
+        fresh) run while the starts disagree (fewer than 2 end within 0.1 % of the best, or none
+        met the margin); ``-1``: as many
+        as the problem's size allows (2 for small problems, 1 for medium, 0 for large:
+        :func:`_restart_rounds`).  The result stays a deterministic function of the seed.
     progress : callable, optional
         ``progress("hinfstruct start", k, starts)``: ``k = 0`` before the first start, then
         after every start (:mod:`mmtool.progress`).
@@ -387,8 +395,10 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
     plants = [with_ny(p, controller) for p in plants]
     if not plants:
         raise OptionError("plants: give at least one GeneralizedPlant")
-    if starts < 1:
-        raise OptionError(f"starts={starts}: need at least 1 start")
+    if not isinstance(starts, int) or starts < 0:
+        raise OptionError(f"starts={starts}: need at least 1 start (0: chosen from the problem's size)")
+    if not isinstance(restarts, int) or restarts < -1:
+        raise OptionError(f"restarts={restarts}: give a number of rounds >= 0, or -1 to choose it from the problem")
     if max_iter < 1:
         raise OptionError(f"max_iter={max_iter}: need at least 1 iteration")
     if not abscissa_max < 0:
@@ -410,18 +420,38 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         v0 = np.array([p.value for p in free], float)
         # balancing: a parameter starting at 0 is tuned in the unit the problem gives it
         tr = BoundedTransform(free, parameter_scales(prob, v0) if np.any(v0 == 0) else None)
+        work = problem_work(prob, len(free))
+        if starts == 0:
+            starts = auto_starts(work)
         rng = np.random.default_rng(seed)
-        xstarts = [tr.to_x(v0)] + [tr.random_x(rng, v0, spread) for _ in range(starts - 1)]
+        xstarts = [tr.to_x(v0)] + _fresh_starts(tr, rng, v0, spread, starts - 1)
         best = None
         finals = []
         best_alpha = math.inf
-        report(progress, "hinfstruct start", 0, starts)
-        for k, out in enumerate(_run_starts(prob, tr, xstarts, abscissa_max, max_iter, ftol, jobs)):
-            finals.append(out[1])
-            best_alpha = min(best_alpha, out[2]["alpha"])
-            if out[1] < (best[1] if best else math.inf):
-                best = out
-            report(progress, "hinfstruct start", k + 1, starts)
+        total = starts
+        report(progress, "hinfstruct start", 0, total)
+        rounds = _restart_rounds(restarts, work)
+        for rnd in range(rounds + 1):
+            if rnd > 0:
+                if _agree(finals):
+                    break
+                # the starts disagree (or none met the margin): another round, half around the best
+                # point, half fresh
+                size = max(RESTART_MIN, starts // 2)
+                if best is not None and math.isfinite(best[1]):
+                    vb, _ = tr.to_v(best[0])
+                    near = size // 2
+                    xstarts = [tr.random_x(rng, vb, RESTART_SPREAD, RESTART_SPREAD) for _ in range(near)]
+                else:
+                    near, xstarts = 0, []
+                xstarts += _fresh_starts(tr, rng, v0, spread, size - near)
+                total += size
+            for out in _run_starts(prob, tr, xstarts, abscissa_max, max_iter, ftol, jobs):
+                finals.append(out[1])
+                best_alpha = min(best_alpha, out[2]["alpha"])
+                if out[1] < (best[1] if best else math.inf):
+                    best = out
+                report(progress, "hinfstruct start", len(finals), total)
     if best is None or not math.isfinite(best[1]):
         raise UnstableError(f"no start found a controller with spectral abscissa <= {abscissa_max} "
                             f"({starts} starts, seed {seed}; the best reached {best_alpha:.4g} 1/s); give a "
@@ -445,6 +475,67 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
                             peak_hz=float(norms[k].peak_hz), iterations=iters,
                             seconds=time.perf_counter() - t0, message=msg, starts=tuple(finals),
                             controller=controller)
+
+
+def _fresh_starts(tr: BoundedTransform, rng: np.random.Generator, v0: np.ndarray, spread: float,
+                  count: int) -> list[np.ndarray]:
+    """``count`` random starts around ``v0``; a parameter starting at 0 is drawn at a magnitude of its
+    scale times ``10^u``, ``u`` uniform in :data:`ZERO_DECADES`, drawn for each parameter (the gains of
+    a problem are known only up to the unit its balancing gives them, so the starts try several
+    orders of magnitude and several ratios between the gains: on COMPleib HE5 and DIS2 every start
+    at the unit magnitude ended in the same poor local minimum)."""
+    if not np.any(v0 == 0):  # every parameter has a magnitude of its own (the warm starts of a tune)
+        return [tr.random_x(rng, v0, spread) for _ in range(count)]
+    out = []
+    for _ in range(count):
+        u = rng.uniform(*ZERO_DECADES, size=v0.size)
+        out.append(tr.random_x(rng, v0, spread, 10.0 ** u))
+    return out
+
+
+def _agree(finals: Sequence[float]) -> bool:
+    """The starts agree: at least :data:`AGREE_STARTS` of them end within :data:`AGREE_TOL` of the best."""
+    fin = [f for f in finals if math.isfinite(f)]
+    if not fin:
+        return False
+    b = min(fin)
+    return sum(1 for f in fin if f <= b + AGREE_TOL * abs(b) + 1e-300) >= min(AGREE_STARTS, len(finals))
+
+
+def problem_work(prob: ClosedLoopProblem, n_free: int) -> float:
+    """A start's work, from the problem's size: closed-loop states^3 / 1000 x free parameters x plants
+    (the norm's cost grows as n^3, the evaluations a start needs with the parameters)."""
+    n = sum(s[0][0] for s in prob.shapes)
+    return n ** 3 / 1000.0 * max(n_free, 1) * len(prob.shapes)
+
+
+def auto_starts(work: float) -> int:
+    """Starts for a problem of :func:`problem_work` ``work`` (``starts=0``): 16 for small problems, whose
+    starts take milliseconds and where a poor local minimum can catch 8 of 8 starts (COMPleib HE5), else 8."""
+    return 16 if work <= SMALL_WORK else 8
+
+
+def _restart_rounds(restarts: int, work: float) -> int:
+    """Rounds of restarts allowed (``restarts < 0``: from the problem's size, :data:`RESTART_WORK`)."""
+    if restarts >= 0:
+        return restarts
+    return 2 if work <= RESTART_WORK else (1 if work <= 8 * RESTART_WORK else 0)
+
+
+#: Magnitudes (decades, around the balancing's unit) of the random starts of a parameter that starts at 0.
+ZERO_DECADES = (-1.5, 1.5)
+#: Starts agree when :data:`AGREE_STARTS` of them end within a relative :data:`AGREE_TOL` of the best.
+AGREE_TOL = 1e-3
+AGREE_STARTS = 2
+#: Fewest starts of a round of restarts (a round is half the starts, at least this many).
+RESTART_MIN = 4
+#: Relative spread of the restarts around the best point so far.
+RESTART_SPREAD = 0.5
+#: Size (closed-loop states^3 / 1000 x free parameters x plants) up to which two rounds of restarts are
+#: allowed by default, one round up to 8 times that.
+RESTART_WORK = 20.0
+#: :func:`problem_work` up to which ``starts=0`` means 16 starts.
+SMALL_WORK = 5.0
 
 
 #: The problem the forked workers of :func:`_run_starts` solve (set in the parent just before

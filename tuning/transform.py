@@ -101,10 +101,12 @@ class BoundedTransform:
                 v[j], dv[j] = u, du
         return v, dv
 
-    def random_x(self, rng: np.random.Generator, v0: np.ndarray, spread: float) -> np.ndarray:
+    def random_x(self, rng: np.random.Generator, v0: np.ndarray, spread: float,
+                 zero_magnitude: float = 1.0) -> np.ndarray:
         """A random start around ``v0``: ``spread * N(0, 1)`` decades for log parameters,
         uniform between two bounds closer than 20 such steps, ``v0 + spread * |v0| * N(0, 1)``
-        otherwise (``|v0|`` -> the parameter's scale if ``v0 = 0``; clipped to the bounds)."""
+        otherwise (``|v0|`` -> the parameter's scale times ``zero_magnitude`` if ``v0 = 0``;
+        clipped to the bounds)."""
         x0 = self.to_x(v0)
         x = x0.copy()
         for i, p in enumerate(self.params):
@@ -116,7 +118,7 @@ class BoundedTransform:
                 u = min(max(u, self.lo[i]), self.hi[i])
                 x[i] = _one(self, i, math.exp(u))
             else:
-                val = v0[i] + spread * (abs(v0[i]) if v0[i] != 0 else self.scale[i]) * rng.normal()
+                val = v0[i] + spread * (abs(v0[i]) if v0[i] != 0 else self.scale[i] * float(np.broadcast_to(zero_magnitude, self.scale.shape)[i])) * rng.normal()
                 val = min(max(val, p.lower), p.upper)
                 x[i] = _one(self, i, val)
         return x
