@@ -764,7 +764,7 @@ def hinfstruct_cmd(
     problem: str = typer.Option(..., "--problem", help="Name of the problem in the file."),
     json_out: Optional[Path] = typer.Option(None, "--json", help="Write the result as JSON here."),
     starts: int = typer.Option(0, "--starts", help="Number of starts (first from K = 0, the others random); "
-                               "0: from the problem's size (16 for small problems, else 8)."),
+                               "0: from the problem's size (12 for small problems, else 8)."),
     restarts: int = typer.Option(-1, "--restarts", help="Rounds of restarts while the starts disagree "
                                  "(-1: from the problem's size, at most 2; 0: none)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the random starts."),

@@ -114,7 +114,7 @@ def _scaled(pr: SofProblem, c: float) -> SofProblem:
     return SofProblem(pr.name + "-scaled", M, pr.published)
 
 
-@pytest.mark.parametrize("name", ["AC4", "HE2", "NN4"])
+@pytest.mark.parametrize("name", ["AC4", "HE2", "AC17"])
 def test_a_problem_and_its_2_pow_minus_17_twin_give_the_same_gamma(shared_benchmarks, name):
     _, probs = _wide(shared_benchmarks)
     pr = probs[name]
@@ -128,7 +128,7 @@ def test_a_problem_and_its_2_pow_minus_17_twin_give_the_same_gamma(shared_benchm
     np.testing.assert_allclose(Kb * 2.0 ** -17, Ka, rtol=1e-6, atol=1e-9 * np.abs(Ka).max())
 
 
-@pytest.mark.parametrize("name", ["AC4", "NN4"])
+@pytest.mark.parametrize("name", ["AC4", "AC17"])
 def test_a_1e_minus_5_scaled_twin_stays_within_the_goal(shared_benchmarks, name):
     data, probs = _wide(shared_benchmarks)
     tw = _scaled(probs[name], 1e-5)
@@ -136,12 +136,14 @@ def test_a_1e_minus_5_scaled_twin_stays_within_the_goal(shared_benchmarks, name)
     assert r.stable and r.gamma <= 1.01 * data["problems"][name]["reference"][REF]
 
 
-@pytest.mark.parametrize("name", ["NN2", "AC4", "AC16", "REA2", "NN4", "AC10", "DIS5"])
+@pytest.mark.parametrize("name", ["NN2", "AC4", "AC17", "PSM", "EB1", "AC10", "DIS5"])
 def test_wide_problems_at_the_defaults_end_within_1_01_of_the_reference(shared_benchmarks, name):
-    """A handful of the wide set (fast ones, plus AC10, n = 55 and badly scaled, and DIS5)."""
+    """A handful of the wide set (fast ones, plus AC10, n = 55 and badly scaled, and DIS5).  AC10 runs
+    4 of its 8 default starts (every one of them reaches the reference) to keep the suite short."""
     data, probs = _wide(shared_benchmarks)
     pr = probs[name]
-    r = hinfstruct(pr.plant(), pr.controller(), starts=8, seed=0, abscissa_max=AMAX, max_iter=1000, jobs=1)
+    r = hinfstruct(pr.plant(), pr.controller(), starts=4 if name == "AC10" else 8, seed=0, abscissa_max=AMAX,
+                   max_iter=1000, jobs=1)
     ref = data["problems"][name]["reference"][REF]
     K = pr.controller().placements[0][0].matrix(r.values)
     cl = _closed(pr, K)

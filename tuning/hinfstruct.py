@@ -347,7 +347,7 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         Tunable structure; its parameters' values are the first start.
     starts : int, keyword-only
         Number of starts: the first from ``init`` / the initial values, the others random
-        (seeded) around them; ``0``: from the problem's size (:func:`auto_starts`: 16 for small
+        (seeded) around them; ``0``: from the problem's size (:func:`auto_starts`: 12 for small
         problems, else 8).
     seed : int, keyword-only
         Seed of the random starts.
@@ -368,8 +368,8 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         start is slow enough for the parallel run to save more than the fork costs
         (:data:`FORK_COST_S`, :func:`_run_starts`).  The result does not depend on it.
     restarts : int, keyword-only
-        Rounds of ``max(4, starts // 2)`` more starts (half around the best point so far, half
-        fresh) run while the starts disagree (fewer than 2 end within 0.1 % of the best, or none
+        Rounds of 4 more starts (half around the best point so far, half fresh) run while the
+        starts disagree (fewer than 2 end within 0.1 % of the best, or none
         met the margin); ``-1``: as many
         as the problem's size allows (2 for small problems, 1 for medium, 0 for large:
         :func:`_restart_rounds`).  The result stays a deterministic function of the seed.
@@ -437,7 +437,7 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
                     break
                 # the starts disagree (or none met the margin): another round, half around the best
                 # point, half fresh
-                size = max(RESTART_MIN, starts // 2)
+                size = RESTART_MIN
                 if best is not None and math.isfinite(best[1]):
                     vb, _ = tr.to_v(best[0])
                     near = size // 2
@@ -510,16 +510,16 @@ def problem_work(prob: ClosedLoopProblem, n_free: int) -> float:
 
 
 def auto_starts(work: float) -> int:
-    """Starts for a problem of :func:`problem_work` ``work`` (``starts=0``): 16 for small problems, whose
-    starts take milliseconds and where a poor local minimum can catch 8 of 8 starts (COMPleib HE5), else 8."""
-    return 16 if work <= SMALL_WORK else 8
+    """Starts for a problem of :func:`problem_work` ``work`` (``starts=0``): 12 for small problems, where a
+    poor local minimum can catch 8 of 8 starts (COMPleib HE5), else 8."""
+    return 12 if work <= SMALL_WORK else 8
 
 
 def _restart_rounds(restarts: int, work: float) -> int:
     """Rounds of restarts allowed (``restarts < 0``: from the problem's size, :data:`RESTART_WORK`)."""
     if restarts >= 0:
         return restarts
-    return 2 if work <= RESTART_WORK else (1 if work <= 8 * RESTART_WORK else 0)
+    return 2 if work <= RESTART_WORK else (1 if work <= 4 * RESTART_WORK else 0)
 
 
 #: Magnitudes (decades, around the balancing's unit) of the random starts of a parameter that starts at 0.
@@ -527,15 +527,15 @@ ZERO_DECADES = (-1.5, 1.5)
 #: Starts agree when :data:`AGREE_STARTS` of them end within a relative :data:`AGREE_TOL` of the best.
 AGREE_TOL = 1e-3
 AGREE_STARTS = 2
-#: Fewest starts of a round of restarts (a round is half the starts, at least this many).
+#: Starts of a round of restarts.
 RESTART_MIN = 4
 #: Relative spread of the restarts around the best point so far.
 RESTART_SPREAD = 0.5
 #: Size (closed-loop states^3 / 1000 x free parameters x plants) up to which two rounds of restarts are
-#: allowed by default, one round up to 8 times that.
-RESTART_WORK = 20.0
-#: :func:`problem_work` up to which ``starts=0`` means 16 starts.
-SMALL_WORK = 5.0
+#: allowed by default, one round up to 4 times that.
+RESTART_WORK = 5.0
+#: :func:`problem_work` up to which ``starts=0`` means 12 starts.
+SMALL_WORK = 1.0
 
 
 #: The problem the forked workers of :func:`_run_starts` solve (set in the parent just before
