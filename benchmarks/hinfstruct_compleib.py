@@ -24,8 +24,20 @@ HE1 0.55 / 1.62 s, AC15 1.06 / 3.46 s, REA1 0.57 / 1.78 s, HE4 4.95 / 17.08 s (g
 along the ray where their gamma keeps falling, docs/tuning.md), 0.9999997 (HE4),
 0.99976 (HF2D11).
 
+Part W (``--wide``, issue 22): both files, ``sof_compleib.json`` and the 55 problems of
+``sof_compleib_wide.json``, through ``mmtool hinfstruct`` at its defaults in a fresh process,
+this tree and the baseline revision alternately per problem; every returned K is verified
+without AB13DD (eigenvalue stability; the norm as the larger of the numpy Bruinsma-Steinbuch
+iteration and a dense ``sigma_max`` sweep, :func:`verify`), and the table gives the reported
+gamma, the verified one, AB13DD's alone, the reference (the six: best published; the wide set:
+``best_known_with_abscissa_le_-1e-3``, AC1 and UWV with an absolute tolerance of 1e-9), the
+ratio verified / reference and the seconds of both trees, then the counts within 1.01x and
+above 1.05x and the total time.  A ``!`` marks a reported gamma below the verified norm.
+Figures: ``docs/tuning.md``, changelog "hinfstruct beyond its six problems".
+
 Run: ``.venv/bin/python benchmarks/hinfstruct_compleib.py [--starts 8] [--problems AC2,HE4]
-[--cli [--jobs 0] [--baseline-rev 522d187]]``.
+[--cli [--jobs 0] [--baseline-rev 522d187]]`` or ``... --wide [--baseline-rev 47784f6 |
+--no-baseline] [--problems ...] [--extra '--starts 8 --restarts 0']``.
 """
 
 from __future__ import annotations
@@ -227,7 +239,8 @@ def part_wide(only: list[str] | None, jobs: int, rev: str | None, extra: list[st
 
     base = checkout(rev) if rev else None
     rows = load_wide(only)
-    print(f"mmtool hinfstruct at its defaults (8 starts, seed 0, abscissa <= -1e-3, --jobs {jobs}"
+    print(f"mmtool hinfstruct at its defaults (starts and restarts from the problem, seed 0, abscissa <= -1e-3, "
+          f"--jobs {jobs}"
           f"{' ' + ' '.join(extra) if extra else ''}), both files; baseline {rev or '(none)'} interleaved; "
           f"ratio = verified gamma / reference (six: best published; wide: {WIDE_REF})")
     hdr = (f"{'problem':8} {'n':>3} {'gamma':>12} {'verified':>12} {'ab13dd':>12} {'reference':>12} {'ratio':>7} "

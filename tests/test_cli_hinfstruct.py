@@ -53,6 +53,9 @@ def test_compleib_ac2(shared_benchmarks, tmp_path):
     K = np.array(d["K"])
     r = hinf_norm((A + B @ K @ C, B1 + B @ K @ D21, C1 + D12 @ K @ C, D11 + D12 @ K @ D21))
     assert r.stable and r.gamma == pytest.approx(d["gamma"], rel=1e-9)
+    # the certified gamma, AB13DD's alone kept as a diagnostic (they agree where AB13DD is right)
+    assert d["certified"] is True and d["gamma_ab13dd"] == pytest.approx(d["gamma"], rel=1e-9)
+    assert d["starts"] == len(d["start_gammas"]) >= 2
 
 
 @pytest.mark.parametrize("content, args, code, pattern", [

@@ -153,3 +153,26 @@ def test_wide_problems_at_the_defaults_end_within_1_01_of_the_reference(shared_b
     assert r.gamma >= truth * (1 - 1e-5)
     assert r.gamma <= 1.01 * ref, (r.gamma, ref, r.gamma / ref)
     assert math.isfinite(r.gamma_ab13dd)
+
+
+def test_starts_agree_only_when_two_end_within_a_tenth_of_a_percent_of_the_best():
+    from mmtool.tuning.hinfstruct import _agree, _restart_rounds
+
+    assert _agree([1.0, 1.0005, 2.0])
+    assert not _agree([1.0, 1.01, 2.0])
+    assert not _agree([math.inf, math.inf])          # none met the margin: restart
+    assert _agree([3.0])                             # a single start agrees with itself
+    assert _restart_rounds(0, 1.0) == 0 and _restart_rounds(3, 1e9) == 3
+    assert _restart_rounds(-1, 1.0) == 2 and _restart_rounds(-1, 10.0) == 1 and _restart_rounds(-1, 1e4) == 0
+
+
+def test_restarts_run_where_the_starts_disagree_and_stay_deterministic(shared_benchmarks):
+    probs = load_sof_problems(json.loads((shared_benchmarks / "sof_compleib.json").read_text()))
+    pr = probs["REA1"]  # its starts end in different places
+    kw = dict(starts=4, seed=0, abscissa_max=AMAX, max_iter=300)
+    plain = hinfstruct(pr.plant(), pr.controller(), **kw, jobs=1)
+    more = hinfstruct(pr.plant(), pr.controller(), **kw, restarts=1, jobs=1)
+    again = hinfstruct(pr.plant(), pr.controller(), **kw, restarts=1, jobs=2)
+    assert more.starts[:4] == plain.starts                # the first round is the same
+    assert len(more.starts) == 8 and more.gamma <= plain.gamma
+    assert again.starts == more.starts and again.values == more.values

@@ -47,11 +47,22 @@ work on nonsmooth, locally Lipschitz functions (the method of HIFOO):
   several equal peaks and an active margin, where BFGS alone stalls
   (:mod:`~mmtool.tuning.polish`).
 
-Unbounded parameters are scaled by the magnitude of their initial value: start values of
-the right order of magnitude (e.g. a gain of 1e-4 given as 1e-4, not 0) matter.
+* certified norms: each start's final point is checked by the Hamiltonian at ``f (1 + 1e-6)``
+  (:func:`~mmtool.tuning.hinfnorm.certify_norm`); where AB13DD missed the global peak (COMPleib
+  DIS5), that plant's norm is certified at every evaluation of the start from then on and the
+  descent goes on from the true value;
+* balancing: unbounded parameters are tuned in units of the magnitude of their initial value;
+  one that starts at 0 in the unit the problem gives it
+  (:func:`~mmtool.tuning.problem.parameter_scales`: the closed loop's relative sensitivity to
+  it in balanced state coordinates, a power of 2), so the starts and steps do not depend on
+  the units of the plant's signals; its random starts try magnitudes of ``10^U(-1.5, 1.5)``
+  times that unit;
+* effort: ``starts=0`` and ``restarts=-1`` choose the starts and the rounds of restarts (while
+  the starts disagree) from the problem's size (:func:`problem_work`).
 
-The returned ``gamma`` is recomputed with AB13DD on a closed loop rebuilt in
-numpy from :meth:`Controller.to_ss` (independent of the casadi expressions).
+The returned ``gamma`` is recomputed on a closed loop rebuilt in numpy from
+:meth:`Controller.to_ss` (independent of the casadi expressions), by AB13DD certified by the
+Hamiltonian (``gamma_ab13dd`` keeps AB13DD's alone).  ``docs/tuning.md`` section 3.
 
 References
 ----------
