@@ -286,13 +286,7 @@ def hinf_norm_bisection(sys: Any, *, tol: float = 1e-10, max_iter: int = 100) ->
     eye_m, eye_p = np.eye(m), np.eye(p)
     for _ in range(max_iter):
         g = (1.0 + 2.0 * tol) * lb
-        R = D.T @ D - g * g * eye_m
-        S = D @ D.T - g * g * eye_p
-        Ri = np.linalg.inv(R)
-        Si = np.linalg.inv(S)
-        H = np.block([[A - B @ Ri @ D.T @ C, -g * B @ Ri @ B.T],
-                      [g * C.T @ Si @ C, -A.T + C.T @ D @ Ri @ B.T]])
-        ev = np.linalg.eigvals(H)
+        ev = _hamiltonian_eigs(A, B, C, D, g, eye_m, eye_p)
         scale = max(1.0, float(np.max(np.abs(ev))))
         wi = np.sort(ev[(np.abs(ev.real) < 1e-8 * scale) & (ev.imag >= 0)].imag)
         if wi.size < 2:
