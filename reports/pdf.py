@@ -17,7 +17,8 @@ experiments        ``mmtool experiment all PLANT.json tune_*.json --json experim
 
 Sections: title page, identification (time series, Bode + FRF + coherence per axis,
 cut-off boxplots, stiffness map, parameter table), tuning (per axis: weights vs achieved
-responses, ``F_des -> F`` Bode, step responses, and one Nyquist page per tuned design; then
+responses, ``F_des -> F`` Bode, step responses, and per tuned design a Nyquist page and a
+contact-state page (:mod:`mmtool.reports.contact_figures`); then
 the gains table and the robot interface and margins table), experiments (bandwidth, runs per
 architecture, time series of the first runs), comparison table.
 
@@ -42,7 +43,9 @@ without them, an older mmtool's, gets a note on the title page and no time-serie
 pages); the experiments' time-series page shows the first run of each collision and trajectory experiment as the experiments JSON stores it (the
 ``trace`` of each result); a file without traces (an older mmtool's) is named on the title
 page instead.  Each assembly task (peg-in-hole, gear, board) has a page: the first run's 3-D
-tool-tip path, its forces per axis and every run's task time.
+tool-tip path, its forces per axis, every run's task time and the lateral force RMS.  The
+free-air experiments (hold and centring step) have one page: the first run's ``xp`` per axis
+and architecture, the end stops, and why a step never reached its band.
 
 The tuning pages draw the ``curves`` each tune JSON stores (``F_des -> F`` Bode, channel
 responses with their weights' bounds, the 20 N step; :func:`mmtool.tuning.analysis.tune_curves`);
@@ -66,12 +69,14 @@ import numpy as np
 from ..progress import Progress, report
 from ..architectures.paper import PAPER_NAMES
 from ..architectures.registry import names as arch_names
+from .contact_figures import contact_certificate
 from .figures import (ExperimentTrace, IdentTrace, as_dict, bandwidth_experiment_figure,
                       comparison_table_figure, cutoff_boxplots, experiment_runs_figure,
                       experiment_traces_figure, assembly_figure, force_bode, identification_bode, identification_residuals,
                       identification_time_series, interface_table, margins_nyquist, parameter_table,
                       required_delay_margin, step_responses, stiffness_map, text_page, tuning_table,
                       tuning_weights)
+from .figures import comparison_table_pages, free_air_figure
 
 __all__ = ["ReportResult", "PagesAhead", "build_report", "render_report", "identification_traces", "experiment_traces",
            "load_report_inputs", "SECTIONS", "NO_TRACES"]
@@ -373,6 +378,9 @@ def _tuning_figures(tunes: list[dict]) -> list:
         order = {a: i for i, a in enumerate(arch_names())}
         for t in sorted(ts, key=lambda t: (order.get(t.get("arch"), len(order)), t.get("method", ""))):
             add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) margins", margins_nyquist, t)
+            if isinstance(t.get("contact_states"), list):
+                add(f"tuning {axis}: {t.get('arch')} ({t.get('method', 'hinf')}) contact states",
+                    contact_certificate, t)
     add("tuning: results and gains table", tuning_table, tunes)
     add("tuning: robot interface and margins table", interface_table, tunes)
     return figures
@@ -471,7 +479,11 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
                 missing.append(f"robot interface and margins of the {t.get('arch')} tune result (axis "
                                f"{t.get('axis', 'x')}): not in the file (an older mmtool's), its Nyquist page and "
                                f"margins table rows say so; rerun mmtool tune")
-            elif not isinstance((t.get("curves") or {}).get("loops"), Mapping):
+            if isinstance(t.get("margins"), Mapping) and not isinstance(t.get("contact_states"), list):
+                missing.append(f"contact-state certificate of the {t.get('arch')} tune result (axis "
+                               f"{t.get('axis', 'x')}): not in the file (an older mmtool's), no contact-state "
+                               f"page; rerun mmtool tune")
+            if isinstance(t.get("margins"), Mapping) and not isinstance((t.get("curves") or {}).get("loops"), Mapping):
                 missing.append(f"loop responses (curves.loops) of the {t.get('arch')} tune result (axis "
                                f"{t.get('axis', 'x')}): its Nyquist page shows the margins only; rerun mmtool tune")
         for a in PAPER_NAMES:
@@ -510,8 +522,12 @@ def render_report(*, plant: Any = None, identify: Any = None, tunes: Sequence[An
         for task in ("peg-in-hole", "gear", "board"):
             if task in res:
                 add(f"experiments: {task}", assembly_figure, exd, task)
+        if any(k in res for k in ("free-air-hold", "free-air-step")):
+            add("experiments: free air", free_air_figure, exd)
         if exd.get("table"):
             add("comparison table", comparison_table_figure, exd["table"])
+            for pg in range(1, comparison_table_pages(exd["table"])):
+                add(f"comparison table ({pg + 1})", comparison_table_figure, exd["table"], page=pg)
         elif not res:
             missing.append("the experiments file has no results")
     title_fig = text_page(title, _title_lines(plant, identify, tunes, experiments, sources, missing),

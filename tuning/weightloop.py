@@ -35,7 +35,17 @@ from .hinfnorm import hinf_norm, spectral_abscissa
 from .synthesis import controller_structure, generalized_plant, synthesis_plant
 from .weights import WeightSet
 
-__all__ = ["WeightLoopResult", "weight_loop", "design_wco"]
+__all__ = ["WeightLoopResult", "weight_loop", "design_wco", "RestartWeightLoop"]
+
+
+class RestartWeightLoop(Exception):
+    """Raised by an ``accept`` callback to end the weight loop so that the caller can change the
+    problem and start again (the tuner's active set of contact states).  The weight loop sets
+    ``lower_hz`` and ``lower_theta`` to its highest feasible point so far (``None``: none), where
+    the next loop can start."""
+
+    lower_hz: float | None = None
+    lower_theta: dict[str, float] | None = None
 
 _TWO_PI = 2.0 * math.pi
 
@@ -79,7 +89,8 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
                 physical_signs: bool = False, abscissa_max: float = -0.05, starts: int = 8,
                 warm_starts: int = 3, seed: int = 0, rel_tol: float = 0.01,
                 wco_range_hz: tuple[float, float] = (0.01, 2000.0), wco_start_hz: float = 1.0,
-                max_iter: int = 200, lag=None, accept=None, jobs: int = 1, progress=None) -> WeightLoopResult:
+                max_iter: int = 200, lag=None, accept=None, fixed_plants: Sequence[Any] = (),
+                start_theta: Mapping[str, float] | None = None, jobs: int = 1, progress=None) -> WeightLoopResult:
     """Largest ``w_co,F`` with a best achievable ``gamma < 1`` (bracket and secant on ``log w_co,F``).
 
     Parameters
@@ -112,7 +123,15 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         Command delays of the robot interface in the synthesis model (docs/tuning.md section 9).
     accept : callable, optional
         ``accept(theta) -> None | str``: a further requirement on a solve's design (the
-        delay margin); a string says why it misses, and the point counts as infeasible.
+        delay margin, stability in every contact state); a string says why it misses, and the
+        point counts as infeasible.  An exception it raises ends the loop (the tuner's active
+        set of contact states: :func:`mmtool.tuning.tune.tune`).
+    fixed_plants : sequence of GeneralizedPlant
+        Further models whose goals do not depend on the weights (the free-air model,
+        :func:`~mmtool.tuning.synthesis.free_air_plant`), in every solve.
+    start_theta : mapping, optional
+        A design to start the first solve from too (beside its multistart): a restarted loop's
+        previous best (:class:`RestartWeightLoop`).
     jobs : int
         Worker processes for each solve's starts (``0``: one per CPU); the result does not
         depend on it (:func:`~mmtool.tuning.hinfstruct.hinfstruct`).
@@ -164,7 +183,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     def solve(w: float, runs: Sequence[tuple[Mapping[str, float] | None, int]], s: int):
         """Best of several hinfstruct runs ``(init, starts)`` at ``w``: feasible first, then gamma."""
         ws = weights.with_wco(w)
-        gps = [generalized_plant(ax, arch, ws, lag=lag) for ax in axes]
+        gps = [generalized_plant(ax, arch, ws, lag=lag) for ax in axes] + list(fixed_plants)
         best = None
         for j, (init, n_starts) in enumerate(runs):
             ctrl = controller_structure(arch, physical_signs=physical_signs, init=init)
@@ -182,7 +201,14 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
         r = best[1]
         ok = bool(r.stable and r.margin_met)
         if ok and accept is not None and r.gamma < 1.0:
-            why = accept(dict(r.values))
+            try:
+                why = accept(dict(r.values))
+            except RestartWeightLoop as e:
+                feasible = [v for v, c in cache.items() if c[2]]
+                if feasible:
+                    e.lower_hz, e.lower_theta = max(feasible) / _TWO_PI, dict(cache[max(feasible)][1])
+                report(progress, stage, len(history), len(history))
+                raise
             if why:
                 rejected.append((w, why))
                 ok = False
@@ -240,7 +266,7 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
     n_bisect = _search_bound(4.0, rel_tol)
     left = max(_expansions(w, w_max), _expansions(w, w_min)) + n_bisect
     report(progress, stage, 0, 1 + left)
-    g, th, feas = point(w, [(None, starts)], left=left)
+    g, th, feas = point(w, [(None, starts)] + ([(dict(start_theta), warm_starts)] if start_theta else []), left=left)
     lo = hi = None
     if feas:
         lo, hi = expand_up(w)
@@ -263,8 +289,10 @@ def weight_loop(axes: Sequence[AxisPlant], arch: str, weights: WeightSet, *,
             if rejected:
                 raise InfeasibleError(
                     f"weight loop ({arch}): at every w_co,F tried down to {w_min / _TWO_PI:.4g} Hz the design "
-                    f"with gamma < 1 misses a requirement: {rejected[-1][1]}; relax it (--min-delay-margin) "
-                    f"or the weights")
+                    f"with gamma < 1 misses a requirement: {rejected[-1][1]}; relax it ("
+                    + ("--min-disk-margin" if "--min-disk-margin" in rejected[-1][1] else
+                       "--contact-states" if "unstable in" in rejected[-1][1] or "unstable at" in rejected[-1][1]
+                       else "--min-delay-margin") + ") or the weights")
             raise InfeasibleError(
                 f"weight loop ({arch}): no w_co,F down to {w_min / _TWO_PI:.4g} Hz (the lowest the "
                 f"margin {abscissa_max:g} 1/s admits: weight poles -w_co/K_lf) reaches gamma < 1 "
