@@ -17,14 +17,9 @@ import numpy as np
 from matplotlib import rc_context
 from matplotlib.figure import Figure
 
-from .figures import STYLE, _arch_color, _empty_note, _figure, _num, _tune_label, as_dict
+from .figures import STYLE, TRANSITIONS_NOTE, _arch_color, _empty_note, _figure, _num, _tune_label, as_dict
 
-__all__ = ["contact_certificate", "TRANSITIONS_CAVEAT", "DISK_WARN"]
-
-#: What the certificate does not say (printed on the page).
-TRANSITIONS_CAVEAT = ("Each state is certified frozen: nothing here covers switching between them (impact, stick "
-                      "and slip). The emulator's collision, free-air and assembly experiments are the evidence "
-                      "for the transitions.")
+__all__ = ["contact_certificate", "DISK_WARN"]
 
 #: The disk margin below which the page flags a loop (the tuner's warning level).
 DISK_WARN = 0.4
@@ -85,7 +80,7 @@ def contact_certificate(tune: Any, *, title: str | None = None) -> Figure:
         lines = [w for s in states for w in textwrap.wrap(_state_line(s), width=185, subsequent_indent="    ")]
         warn = [w for wl in t.get("warnings") or [] for w in textwrap.wrap("WARNING: " + wl, width=185,
                                                                         subsequent_indent="    ")]
-        lines += warn + textwrap.wrap(TRANSITIONS_CAVEAT, width=185)
+        lines += warn + textwrap.wrap(TRANSITIONS_NOTE, width=185)
         tx.text(0.0, 1.0, "\n".join(lines), transform=tx.transAxes, va="top", ha="left", fontsize=7.5,
                 family="monospace")
     return fig
