@@ -62,13 +62,14 @@ def contact_certificate(tune: Any, *, title: str | None = None) -> Figure:
         for lo, hi in t.get("stable_k_env_range") or []:
             lo_x = max(_num(lo) / nominal, x[0] if x.size else 1e-4)
             ax.axvspan(lo_x, _num(hi) / nominal, color="#2ca02c", alpha=0.08)
-        for s in states:
+        for i, s in enumerate(states):
             f, rho = _num(s.get("factor")), _num(s.get("spectral_radius"))
             xs = f if f > 0 else (x[0] if x.size else 1e-4)
             ax.plot([xs], [rho], "o" if s.get("stable") else "X", color="#2ca02c" if s.get("stable") else "#d62728",
                     ms=8, mfc="white" if s.get("stable") else "#d62728", mew=1.5)
-            ax.annotate(str(s.get("label")) + (" (at k_env = 0, drawn at the left edge)" if f == 0 else ""),
-                        (xs, rho), textcoords="offset points", xytext=(4, 6), fontsize=8, rotation=20)
+            ax.annotate(str(s.get("label")) + (" (k_env = 0, drawn at the left edge)" if f == 0 else ""),
+                        (xs, rho), textcoords="offset points", xytext=(4, 6 + 11 * (i % 3)), fontsize=8,
+                        arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.5})
         ax.set_xlabel("k_env / nominal k_env [-]  (green band: stable)")
         ax.set_ylabel("largest |z| [-]")
         ax.legend(loc="lower right", fontsize=8)
@@ -77,10 +78,11 @@ def contact_certificate(tune: Any, *, title: str | None = None) -> Figure:
             or "none of the sweep") + f"; tuned for {', '.join(t.get('tuned_contact_states') or [])}; synthesis on "
             f"{', '.join(t.get('synthesis_contact_states') or [])}", loc="left", fontsize=9)
         tx.axis("off")
-        lines = [w for s in states for w in textwrap.wrap(_state_line(s), width=185, subsequent_indent="    ")]
-        warn = [w for wl in t.get("warnings") or [] for w in textwrap.wrap("WARNING: " + wl, width=185,
+        width = 150  # monospace characters that fit the page at 7.5 pt
+        lines = [w for s in states for w in textwrap.wrap(_state_line(s), width=width, subsequent_indent="    ")]
+        warn = [w for wl in t.get("warnings") or [] for w in textwrap.wrap("WARNING: " + wl, width=width,
                                                                         subsequent_indent="    ")]
-        lines += warn + textwrap.wrap(TRANSITIONS_NOTE, width=185)
+        lines += warn + textwrap.wrap(TRANSITIONS_NOTE, width=width)
         tx.text(0.0, 1.0, "\n".join(lines), transform=tx.transAxes, va="top", ha="left", fontsize=7.5,
                 family="monospace")
     return fig
