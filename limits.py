@@ -114,6 +114,10 @@ OPTIONS: dict[str, Limit] = {
                       "(1/K_hf,F); the paper uses 10, scaling A needs < 1", lo_open=True, warn_lo=0.1, warn_hi=100.0),
     "--export-rate": _SAMPLE_RATE,
     "--starts": _STARTS,
+    "hinfstruct --starts": Limit(0, 10_000, "-", "multistart size (0: chosen from the problem's size); each start "
+                                 "costs one local solve", warn_hi=200),
+    "--restarts": Limit(-1, 100, "-", "rounds of restarts while the starts disagree (-1: chosen from the problem)",
+                        warn_hi=20),
     "--tol": Limit(0.0, 1.0, "-", "the relative width at which the w_co,F bisection stops", lo_open=True,
                    hi_open=True, warn_lo=1e-4, warn_hi=0.25),
     "--seed": _SEED,
