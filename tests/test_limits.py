@@ -102,7 +102,7 @@ CLI = [
                  id="robot-period"),
     pytest.param(["chirp", "{d}/c.csv", "--f0", "1", "--f1", "nan", "--duration", "1", "--rate", "1000",
                   "--amplitude", "1"], r"^--f1 nan: not a finite number", id="chirp-nan"),
-    pytest.param(["hinfstruct", "{d}/p.json", "--problem", "T1", "--starts", "0"], r"^--starts 0: outside \[1, 10000\]",
+    pytest.param(["hinfstruct", "{d}/p.json", "--problem", "T1", "--starts", "-1"], r"^--starts -1: outside \[0, 10000\]",
                  id="hinfstruct-starts"),
     pytest.param(["export", "{rb}", "--rate", "inf", "--out", "{d}/c.json"], r"^--rate inf: not a finite number",
                  id="export-rate-inf"),
