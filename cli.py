@@ -63,6 +63,7 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
+            _check_ranges(kwargs)
             return func(*args, **kwargs)
         except typer.Exit:
             raise
@@ -72,10 +73,13 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
             error_line(str(e))
             raise typer.Exit(e.exit_code) from None
         except KeyboardInterrupt:
+            from .processes import interrupt_reported
+
             if STATE.debug:
                 traceback.print_exc()
             error_line("interrupted; outputs written before the interruption are intact, "
                        "the interrupted one was not written")
+            interrupt_reported()
             raise typer.Exit(EXIT_INTERRUPTED) from None
         except Exception as e:  # a bug: say so in one line, traceback only with --debug
             if STATE.debug:
@@ -84,6 +88,44 @@ def handled(func: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(EXIT_INTERNAL) from None
 
     return wrapper
+
+
+def warning_line(message: str) -> None:
+    """Print one warning line on stderr (every warning goes there, never to stdout)."""
+    typer.echo(f"mmtool: warning: {message}", err=True)
+
+
+def _check_ranges(kwargs: dict[str, Any]) -> None:
+    """Every numeric option of the running command against its plausible range
+    (:data:`mmtool.limits.OPTIONS`, docs/errors.md): refused -> :class:`OptionError`, else a warning."""
+    try:  # typer's own (vendored) click, else the click it depends on
+        from typer._click.globals import get_current_context
+    except ImportError:  # pragma: no cover - typer versions that use click itself
+        from click import get_current_context
+
+    from .limits import check_option
+
+    ctx = get_current_context(silent=True)
+    if ctx is None:
+        return
+    command = ctx.command_path.split()[-1]
+    if ctx.parent is not None and ctx.parent.command_path.split()[-1] == "identify":
+        command = "identify"
+    for p in ctx.command.params:
+        if p.name in kwargs and getattr(p, "opts", None) and any(o.startswith("--") for o in p.opts):
+            flag = max((o for o in p.opts if o.startswith("--")), key=len)
+            w = check_option(command, flag, kwargs[p.name])
+            if w:
+                warning_line(w)
+
+
+def _plant_warnings(plant: Any, source: Any) -> Any:
+    """``plant`` (from ``source``), its implausible values warned about on stderr (limits.py)."""
+    from .limits import check_plant
+
+    for w in check_plant(plant, str(source)):
+        warning_line(w)
+    return plant
 
 
 @contextmanager
@@ -123,6 +165,30 @@ def progress_renderer(quiet: Optional[bool] = None) -> Iterator[Optional[Callabl
     finally:
         if tasks:
             bar.stop()
+
+
+def _lock_outputs(command: str, *paths: Optional[Path]):
+    """The locks (:class:`mmtool.io.folder_lock`) of every folder that gets two or more of a
+    command's output files: a second command writing a set of files into that folder meanwhile
+    is refused (docs/errors.md, "Nothing is lost").  A context manager."""
+    from contextlib import ExitStack
+    import os
+
+    from .io import folder_lock
+
+    per: dict[str, int] = {}
+    for p in paths:
+        if p is not None:
+            folder = os.path.realpath(Path(p).parent if str(Path(p).parent) else ".")
+            per[folder] = per.get(folder, 0) + 1
+    stack = ExitStack()
+    try:
+        for folder in sorted(f for f, n in per.items() if n > 1):
+            stack.enter_context(folder_lock(folder, command))
+    except BaseException:
+        stack.close()
+        raise
+    return stack
 
 
 def echo(text: str = "") -> None:
@@ -266,7 +332,7 @@ def _render_ident(result: Any, what: str, notes: list[str]) -> None:
     for n in notes:
         echo(f"  note: {n}")
     for w in result.warnings:
-        echo(f"  warning: {w}")
+        warning_line(f"{result.model} fit of {what}: {w}")
     if not result.converged:  # stdout may be redirected or ignored; a JSON pipeline must still see it
         typer.echo(f"mmtool: warning: {result.model} fit of {what} did not converge: {result.message}",
                    err=True)
@@ -413,11 +479,13 @@ def _write_ident_json(json_out: Optional[Path], result: Any, data: list[dict], n
     from .io import write_json
 
     doc = identify_fit_document(result, data=data, notes=notes, frf_check=frf_check)
-    _check_mat(mat_out)
-    if json_out is not None:
-        write_json(json_out, doc)
-        echo(f"wrote {json_out}")
-    _write_mat(mat_out, doc)
+    for o in (json_out, mat_out):  # every output writable before the first is written
+        _check_mat(o)
+    with _lock_outputs("mmtool identify", json_out, mat_out):
+        if json_out is not None:
+            write_json(json_out, doc)
+            echo(f"wrote {json_out}")
+        _write_mat(mat_out, doc)
 
 
 _MAT_HELP = "Also write the JSON's content as a MATLAB .mat file here (structs; docs/contract.md)."
@@ -426,19 +494,20 @@ _MAT_HELP = "Also write the JSON's content as a MATLAB .mat file here (structs; 
 def _check_mat(mat_out: Optional[Path]) -> None:
     """Refuse an unwritable ``--mat`` before any output is written."""
     if mat_out is not None:
-        from .export.controller import check_writable
+        from .io import check_writable
 
         check_writable(mat_out)
 
 
-def _write_mat(mat_out: Optional[Path], doc: Any) -> None:
+def _write_mat(mat_out: Optional[Path], doc: Any, quiet: bool = False) -> None:
     """``--mat``: the JSON document as a .mat file (:func:`mmtool.export.mat.write_mat`)."""
     if mat_out is None:
         return
     from .export.mat import write_mat
 
     write_mat(mat_out, doc)
-    echo(f"wrote {mat_out}")
+    if not quiet:
+        echo(f"wrote {mat_out}")
 
 
 @identify_app.command("lowpass2")
@@ -491,8 +560,13 @@ def identify_lowpass2_cmd(
                                           resample=resample, hold_input=intersample == "zoh",
                                           input_scale=input_scale, output_scale=output_scale, bag=bag)
     with progress_renderer() as cb:
-        res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
-                                offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
+        try:
+            res = identify_lowpass2(exps if len(exps) > 1 else exps[0], zeta=zeta, intersample=intersample,
+                                    offset=offset, progress=cb, delay=delay_v, max_delay=max_delay)
+        except OptionError as e:  # the library names its keyword; the user typed the flag
+            if str(e).startswith("max_delay:"):
+                raise OptionError("--max-delay:" + str(e)[len("max_delay:"):]) from None
+            raise
     _render_ident(res, _what(files, f"input {input!r}, output {output!r}"), notes)
     _write_ident_json(json_out, res, data, notes, _frf_check(res, exps), mat_out)
 
@@ -624,7 +698,7 @@ def _render_manifest(res: Any) -> None:
     echo(f"  {len(res.results) - len(not_conv)} of {len(res.results)} fits converged"
          f" (iterations {min(iters)}-{max(iters)})")
     for w in res.warnings:
-        echo(f"  warning: {w}")
+        warning_line(f"{m.path}: {w}")
     for n in res.notes:
         echo(f"  note: {n}")
     worst = res.max_truth_error
@@ -658,11 +732,17 @@ def identify_manifest_cmd(
 
     Failed expect checks are listed and give exit status 1 (outputs still written); see --ignore-expect.
     """
+    for o in (json_out, report_json, mat_out):  # every output writable before the computation
+        _check_mat(o)
+    with _lock_outputs("mmtool identify", json_out, report_json, mat_out):
+        _identify_manifest_locked(manifest, json_out, jobs, report_json, ignore_expect, mat_out, quiet)
+
+
+def _identify_manifest_locked(manifest, json_out, jobs, report_json, ignore_expect, mat_out, quiet) -> None:
     from .contract import save_plant, write_identify_results
     from .errors import DataError, PlantError
     from .sysid.manifest import identify_manifest
 
-    _check_mat(mat_out)
     with progress_renderer(True if quiet else None) as cb:
         res = identify_manifest(manifest, jobs=jobs, progress=cb)
     _render_manifest(res)
@@ -713,7 +793,7 @@ def emulate_identification_cmd(
     from .errors import OptionError
     from .emulator.recordings import RecordingPlan, make_identification_recordings
 
-    p = load_plant(plant)
+    p = _plant_warnings(load_plant(plant), plant)
     ax = None
     if axes is not None:
         ax = tuple(a.strip() for a in axes.split(",") if a.strip())
@@ -729,7 +809,10 @@ def emulate_identification_cmd(
     if seed < 0:
         raise OptionError(f"--seed {seed}: must be >= 0")
     plan = RecordingPlan(axes=ax, positions=positions, repetitions=repetitions)
-    with progress_renderer(quiet or STATE.quiet) as progress:
+    from .io import folder_lock
+
+    with folder_lock(out, "mmtool emulate identification", create=True), \
+            progress_renderer(quiet or STATE.quiet) as progress:
         r = make_identification_recordings(p, out, seed=seed, plan=plan, progress=progress,
                                            name=name or out.resolve().name, file_format=file_format,
                                            clock_jitter=clock_jitter)
@@ -842,8 +925,9 @@ def tune_cmd(
         raise OptionError(f"--jobs: give a number of worker processes >= 1, or 0 for one per CPU; got {jobs}")
     if not 0 < tol < 1:
         raise OptionError(f"--tol: must lie in (0, 1), got {tol:g}; e.g. 0.01")
-    _check_mat(mat_out)
-    plant = load_plant(plant_file)
+    for o in (json_out, mat_out):  # every output writable before the computation
+        _check_mat(o)
+    plant = _plant_warnings(load_plant(plant_file), plant_file)
     overridden = robot_period is not None or robot_delay is not None
     plant = _robot_override(plant, robot_period, robot_delay)
     axes = list(plant.axes) if axis == "all" else [axis]
@@ -859,12 +943,13 @@ def tune_cmd(
                               robot=plant.axis(a).robot if overridden else None, robot_source=ROBOT_SOURCE,
                               contact_states=contact_states, min_disk_margin=min_disk_margin,
                               jobs=jobs, progress=progress)
-    if json_out is not None:
-        write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
-    if mat_out is not None:
-        from .contract import tune_document
+    with _lock_outputs("mmtool tune", json_out, mat_out):
+        if json_out is not None:
+            write_tune(json_out, results, arch=arch, method=method, all_axes=axis == "all")
+        if mat_out is not None:
+            from .contract import tune_document
 
-        _write_mat(mat_out, tune_document(results, arch=arch, method=method, all_axes=axis == "all"))
+            _write_mat(mat_out, tune_document(results, arch=arch, method=method, all_axes=axis == "all"))
     for a, r in results.items():
         d = r.to_dict()
         wco = (f"{r.wco_F_hz:.4g} Hz" if r.wco_F_hz is not None else
@@ -928,8 +1013,12 @@ def export_cmd(
     elif fmt not in FORMATS:
         raise OptionError(f"--format {fmt!r}: unknown; use one of {', '.join(FORMATS)}")
     ex = export_controller(tune_file, rate, axis=axis)
-    _check_mat(mat_out)  # an unwritable --mat must not leave the main output written
-    files = write_export(ex, out, fmt)
+    for o in (out, mat_out):  # an unwritable --mat must not leave the main output written
+        _check_mat(o)
+    lock = _lock_outputs("mmtool export", out, out if fmt == "c" else None, mat_out)  # c: PATH.h and PATH.c
+    with lock:
+        files = write_export(ex, out, fmt)
+        _write_mat(mat_out, ex.to_dict(), quiet=True)
     blocks = sum(len(c.blocks) for c in ex.axes.values())
     echo(f"{ex.arch}: {blocks} blocks, {'axis' if len(ex.axes) == 1 else 'axes'} {', '.join(ex.axes)}, "
          f"at {ex.rate_hz:g} Hz (Tustin; every block starts from rest)")
@@ -937,9 +1026,10 @@ def export_cmd(
         for b in c.blocks:
             echo(f"  {a} {b.name}: {b.input} -> {b.output}, order {len(b.a) - 1}")
     for w in ex.warnings:
-        echo(f"  warning: {w}")
+        warning_line(f"{tune_file}: {w}")
     echo("wrote " + " and ".join(str(f) for f in files))
-    _write_mat(mat_out, ex.to_dict())
+    if mat_out is not None:
+        echo(f"wrote {mat_out}")
 
 
 @app.command("hinfstruct")
@@ -1067,7 +1157,7 @@ def experiment_cmd(
     from .contract import load_plant, read_gains, write_experiments
     from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
-    from .errors import OptionError
+    from .errors import OptionError, PlantError
     from .io import atomic_write_text
 
     if kind not in _EXPERIMENT_KINDS:
@@ -1077,11 +1167,16 @@ def experiment_cmd(
     if seed < 0:
         raise OptionError(f"--seed {seed}: must be >= 0")
     kinds = EXPERIMENTS if kind == "all" else (kind,)
+    if csv_out is None and kind == "all":
+        csv_out = json_out.with_suffix(".csv")
+    for o in (json_out, csv_out):  # both writable before either is written (and before the runs)
+        _check_mat(o)
     config = replace(DEFAULT_CONFIG,
                      macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max)
-    plant = _robot_override(load_plant(plant_file), robot_period, robot_delay)
-    if axis not in plant.axes:
-        raise OptionError(f"--axis {axis!r}: not in {plant_file} (have: {', '.join(plant.axes)})")
+    plant = _robot_override(_plant_warnings(load_plant(plant_file), plant_file), robot_period, robot_delay)
+    if axis not in plant.axes:  # the plant lacks it: a plant error (exit 1), as in tune
+        raise PlantError(f"{plant_file}: axis {axis!r} (--axis) not in the plant (have: {', '.join(plant.axes)}); "
+                         f"choose one of them or add the axis to the plant")
     plants = {a: plant.axis(a) for a in plant.axes}
     gains: dict[str, dict[str, dict[str, float]]] = {}
     for f in gains_files:
@@ -1093,12 +1188,11 @@ def experiment_cmd(
         out = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
                               config=config, friction=friction, progress=progress)
     table = out["table"]
-    write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
-                      config=config, gains_files=gains_files, results=out["results"], table=table)
-    if csv_out is None and kind == "all":
-        csv_out = json_out.with_suffix(".csv")
-    if csv_out is not None:
-        atomic_write_text(csv_out, table.to_csv())
+    with _lock_outputs("mmtool experiment", json_out, csv_out):
+        write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
+                          config=config, gains_files=gains_files, results=out["results"], table=table)
+        if csv_out is not None:
+            atomic_write_text(csv_out, table.to_csv())
     from .architectures.paper import PAPER_NAMES
 
     done = set(out["results"])
@@ -1210,31 +1304,24 @@ def _is_click_error(e: BaseException) -> bool:
 
 
 def main() -> None:
-    """Console-script entry point.
+    """Console-script entry point (called by :func:`mmtool.__main__.main`).
 
-    The parser's own usage errors (unknown option, missing argument, bad value) become one
-    line on stderr like every other error, with their exit status (2 for usage).
+    Its first statement installs the interrupt handlers (:mod:`mmtool.processes`; again, when
+    run as ``python -m mmtool.cli``).  The parser's own usage errors (unknown option, missing
+    argument, bad value) become one line on stderr like every other error, with their exit
+    status (2 for usage).
     """
-    import os
-    import signal
+    from .processes import command_finished, exit_interrupted, install_interrupt_handlers, interrupt_reported
 
-    main_pid = os.getpid()
-
-    def _terminated(signum: int, frame: Any) -> None:
-        # SIGTERM (e.g. `timeout`, a batch scheduler) takes the Ctrl-C path: temporary files are
-        # removed, earlier outputs stay intact, exit status 130.  Forked workers (--jobs) die as usual.
-        if os.getpid() != main_pid:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            os.kill(os.getpid(), signal.SIGTERM)
-            return
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, _terminated)
+    install_interrupt_handlers()
     try:
         status = app(prog_name="mmtool", standalone_mode=False)
-    except typer.Abort:  # Ctrl-C or end of input while the parser was prompting
+        if status == EXIT_INTERRUPTED and not interrupt_reported(False):
+            raise KeyboardInterrupt  # typer's silent exit 130 for a Ctrl-C while it parsed
+    except (typer.Abort, KeyboardInterrupt):  # Ctrl-C while the parser ran (or prompted)
         error_line("interrupted; nothing was written")
-        sys.exit(EXIT_INTERRUPTED)
+        interrupt_reported()
+        exit_interrupted(EXIT_INTERRUPTED)
     except Exception as e:
         if not _is_click_error(e):
             raise
@@ -1246,6 +1333,10 @@ def main() -> None:
         hint = f"; see '{ctx.command_path} --help'" if ctx is not None else ""
         error_line(f"{where}{e.format_message().rstrip('.')}{hint}")
         sys.exit(e.exit_code)
+    finally:
+        command_finished()
+    if status == EXIT_INTERRUPTED:
+        exit_interrupted(EXIT_INTERRUPTED)  # not sys.exit: processes.exit_interrupted says why
     sys.exit(status if isinstance(status, int) else 0)
 
 

@@ -211,19 +211,15 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     ------
     OptionError
         Bad options.
+    DataError
+        Another process is writing into ``out_dir`` (:func:`mmtool.io.folder_lock`: the message
+        names its host and PID).
     PlantError, DataError, ...
         From the stages (the manifest, a recording, the tuner...).
     """
-    from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
-                           write_experiments, write_identify_results, write_tune)
-    from .emulator.experiments.common import DEFAULT_CONFIG
     from .emulator.experiments.assembly import TASKS
-    from .emulator.experiments.comparison import comparison_table
-    from .emulator.experiments.runner import EXPERIMENTS, run_experiments
-    from .io import atomic_write_text
-    from .reports.pdf import PagesAhead, build_report
-    from .sysid.manifest import identify_manifest
-    from .tuning.tune import tune
+    from .emulator.experiments.runner import EXPERIMENTS
+    from .io import folder_lock
 
     if lf_method not in ("manual", "hinf"):
         raise OptionError(f"--lf-method: must be manual or hinf, got {lf_method!r}")
@@ -246,6 +242,29 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     if out.exists() and not out.is_dir():
         raise OptionError(f"--out {out}: exists and is not a folder; choose a folder (it gets {', '.join(OUTPUT_FILES)})")
     out.mkdir(exist_ok=True)
+    with folder_lock(out, "mmtool run"):  # a second run into the folder meanwhile is refused
+        return _run_stages(manifest, out, kinds, quick=quick, jobs=jobs, axis=axis, seed=seed, lf_method=lf_method,
+                           experiments=experiments, runs=runs, starts=starts, robot_period=robot_period,
+                           robot_delay=robot_delay, contact_states=contact_states,
+                           min_disk_margin=min_disk_margin, progress=progress)
+
+
+def _run_stages(manifest, out: Path, kinds: tuple[str, ...], *, quick: bool, jobs: int, axis: str, seed: int,
+                lf_method: str, experiments, runs: int | None, starts: int | None, robot_period: float | None,
+                robot_delay: float | None, contact_states: str | None, min_disk_margin: float | None,
+                progress: Progress | None) -> RunResult:
+    """The stages of :func:`run_pipeline` (its options checked) in the locked folder ``out``."""
+    from .contract import (read_experiments, read_gains, read_identify_results, read_tune, save_plant,
+                           write_experiments, write_identify_results, write_tune)
+    from .emulator.experiments.common import DEFAULT_CONFIG
+    from .emulator.experiments.assembly import TASKS
+    from .emulator.experiments.comparison import comparison_table
+    from .emulator.experiments.runner import EXPERIMENTS, run_experiments
+    from .io import atomic_write_text
+    from .reports.pdf import PagesAhead, build_report
+    from .sysid.manifest import identify_manifest
+    from .tuning.tune import tune
+
     files: dict[str, str] = {}
     seconds: dict[str, float] = {}
     notes: list[str] = []
@@ -302,17 +321,17 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
     workers = (os.cpu_count() or 1) if jobs == 0 else jobs
     pool = None
     ahead = None  # jobs > 1: report pages built here while this process waits for the workers
-    if workers > 1:  # tunes, then each architecture's experiments as soon as its tunes are done
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(max_workers=workers)
-        tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf", opts)
-                     for arch in PAPER_NAMES for a in tune_axes}
-        ahead = PagesAhead()
-        ahead.add_identification(ident_d)
     exp_jobs: dict[str, Any] = {}
     pieces = _experiment_pieces(kinds, n_runs)
     try:
+        if workers > 1:  # tunes, then each architecture's experiments as soon as its tunes are done
+            from .processes import process_pool
+
+            pool = process_pool(workers)
+            tune_jobs = {(arch, a): pool.submit(_tune_task, plant, arch, a, lf_method if arch == "lf" else "hinf",
+                                                opts) for arch in PAPER_NAMES for a in tune_axes}
+            ahead = PagesAhead()
+            ahead.add_identification(ident_d)
         for arch in PAPER_NAMES:
             method = lf_method if arch == "lf" else "hinf"
             per = {}
@@ -352,9 +371,14 @@ def run_pipeline(manifest: str | os.PathLike, out_dir: str | os.PathLike, *, qui
                 gains = {arch: read_gains(files[f"tune_{arch}.json"]).for_axes(list(plants)) for arch in PAPER_NAMES}
                 res = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=n_runs, seed=seed, quick=quick,
                                       config=DEFAULT_CONFIG, progress=progress)
-    finally:
+    except BaseException:  # an error or Ctrl-C: end the workers now, not after their running tasks
         if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+            from .processes import stop_pool
+
+            stop_pool(pool)
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)  # every task is done
     if lf_method == "manual":
         notes.append("lf tuned by the paper's manual recipe (the paper's comparison); --lf-method hinf for H-infinity")
     if quick:
