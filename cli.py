@@ -846,6 +846,19 @@ def experiment_cmd(
     robot_delay: Optional[float] = _robot_options()[1],
     macro_v_max: Optional[float] = typer.Option(None, "--macro-v-max", metavar="M_PER_S",
                                                 help="Clip the robot's velocity command [m/s] (default: none)."),
+    spiral_speed: Optional[float] = typer.Option(None, "--spiral-speed", metavar="M_PER_S",
+                                                 help="Path speed of the assembly search spiral [m/s] (default 0.005)."),
+    spiral_pitch: Optional[float] = typer.Option(None, "--spiral-pitch", metavar="M",
+                                                 help="Distance between the spiral's turns [m] (default 0.0005)."),
+    pose_radius: Optional[float] = typer.Option(None, "--pose-radius", metavar="M",
+                                                help="The part's opening lies uniformly in a disc of this radius "
+                                                     "around the search's start [m] (default 0.0015)."),
+    payload: float = typer.Option(0.0, "--payload", metavar="KG", help="Mass added to every axis's passive "
+                                  "side [kg] (default 0: the plant's)."),
+    noise_scale: float = typer.Option(1.0, "--noise-scale", metavar="X", help="Factor on every sensor noise "
+                                      "(default 1: 0.05 N force, 1 um position)."),
+    k_env_factor: float = typer.Option(1.0, "--k-env-factor", metavar="X", help="Factor on every axis's "
+                                       "contact stiffness k_env (default 1)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
 ) -> None:
     """Run the paper's closed-loop experiments on the emulator and build the comparison table."""
@@ -864,9 +877,26 @@ def experiment_cmd(
     if seed < 0:
         raise OptionError(f"--seed {seed}: must be >= 0")
     kinds = EXPERIMENTS if kind == "all" else (kind,)
-    config = replace(DEFAULT_CONFIG,
-                     macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max)
+    from .emulator.experiments.assembly import DEFAULT_SPIRAL
+    from .emulator.variation import check_range, with_k_env_factor, with_noise_scale, with_payload
+
+    spiral = None
+    if spiral_speed is not None or spiral_pitch is not None:
+        spiral = replace(DEFAULT_SPIRAL,
+                         speed=DEFAULT_SPIRAL.speed if spiral_speed is None
+                         else check_range("spiral_speed", spiral_speed, option="--spiral-speed"),
+                         pitch=DEFAULT_SPIRAL.pitch if spiral_pitch is None
+                         else check_range("spiral_pitch", spiral_pitch, option="--spiral-pitch"))
+    if pose_radius is not None:
+        check_range("pose_radius", pose_radius, option="--pose-radius")
+    check_range("payload", payload, option="--payload")
+    check_range("noise_scale", noise_scale, option="--noise-scale")
+    check_range("k_env_factor", k_env_factor, option="--k-env-factor")
+    config = with_noise_scale(replace(DEFAULT_CONFIG,
+                                      macro_v_max=DEFAULT_CONFIG.macro_v_max if macro_v_max is None else macro_v_max),
+                              noise_scale)
     plant = _robot_override(load_plant(plant_file), robot_period, robot_delay)
+    plant = with_k_env_factor(with_payload(plant, payload), k_env_factor)
     if axis not in plant.axes:
         raise OptionError(f"--axis {axis!r}: not in {plant_file} (have: {', '.join(plant.axes)})")
     plants = {a: plant.axis(a) for a in plant.axes}
@@ -878,7 +908,8 @@ def experiment_cmd(
         gains[gf.arch] = gf.for_axes(list(plants))  # hand-written gains without an axis: every axis
     with progress_renderer(True if quiet else None) as progress:
         out = run_experiments(plants, gains, kinds=kinds, axis=axis, runs=runs, seed=seed, quick=quick,
-                              config=config, friction=friction, progress=progress)
+                              config=config, friction=friction, spiral=spiral, pose_radius=pose_radius,
+                              progress=progress)
     table = out["table"]
     write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
                       config=config, gains_files=gains_files, results=out["results"], table=table)
@@ -943,6 +974,85 @@ def report_cmd(
     echo(f"wrote {out}: {r.pages} pages, {r.n_bytes / 1e6:.2f} MB")
     for m in r.missing:
         echo(f"  not provided: {m}")
+
+
+# ---- studies ------------------------------------------------------------------------
+
+@app.command("study")
+@handled
+def study_cmd(
+    study_file: Path = typer.Argument(..., metavar="STUDY.toml", help="Study file (docs/experiments.md, "
+                                      "'Studies'; shipped ones in data/default/studies/)."),
+    out: Path = typer.Option(..., "--out", help="Output folder: results.parquet, results.csv, summary.json, "
+                             "report.pdf, chunks/ (and failures.csv)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="A running dask "
+                                            "scheduler, e.g. tcp://HOST:8786 (default: a local cluster)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers of the local cluster (default 0: one "
+                                       "per CPU), one thread each; the results do not depend on it."),
+    resume: bool = typer.Option(False, "--resume", help="Go on from the chunk files in --out (same study files, "
+                                "same mmtool version)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output on stderr."),
+) -> None:
+    """Sweeps and Monte Carlo of emulated experiments on a dask cluster, with summaries and a report."""
+    from .errors import EXIT_NUMERICAL
+    from .study.execute import StudyInterrupted, require_extra, run_study
+    from .study.spec import read_study
+
+    require_extra()
+    study = read_study(study_file)
+
+    def started(s) -> None:
+        def fmt(x: float) -> str:
+            return f"{x:.0f} s" if x < 120 else f"{x / 60:.1f} min"
+
+        rng = fmt(s.high_s) if abs(s.high_s - s.low_s) < 0.05 * max(s.high_s, 1e-9) else \
+            f"{fmt(s.low_s)} to {fmt(s.high_s)}"
+        resumed = f", {s.n_done} done already" if s.n_done else ""
+        typer.echo(f"study {study.name}: {s.n_tasks} tasks ({s.points}){resumed}; on {s.scheduler}; "
+                   f"estimate {rng} (the high end: every assembly run to its time limit)", err=True)
+
+    try:
+        with progress_renderer(True if quiet else None) as progress:
+            res = run_study(study, out, scheduler=scheduler, jobs=jobs, resume=resume, progress=progress,
+                            on_start=started)
+    except StudyInterrupted as e:
+        error_line(str(e))
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    from .reports.study_pages import build_study_report
+
+    rep = build_study_report(out / "report.pdf", res.summary, out / "results.parquet")
+    echo(f"study {study.name}: {res.n_rows} of {res.n_tasks} runs in {res.seconds:.1f} s on {res.n_workers} "
+         f"worker(s){f' ({res.resumed} resumed)' if res.resumed else ''}")
+    for line in _study_lines(res.summary):
+        echo(line)
+    echo(f"wrote {', '.join(str(p) for p in res.files.values())}, {rep}")
+    if res.failures:
+        for f in res.failures[:20]:
+            error_line(f.line())
+        more = f" (the first 20 above)" if len(res.failures) > 20 else ""
+        error_line(f"{len(res.failures)} task(s) failed{more}; every one is in {out / 'failures.csv'} with its "
+                   f"parameters")
+        raise typer.Exit(EXIT_NUMERICAL)
+
+
+def _study_lines(summary) -> list[str]:
+    """Success with its Wilson interval per experiment and architecture, pooled over the points."""
+    from collections import defaultdict
+
+    pooled: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0])
+    for p in summary.get("points", []):
+        if "successes" in p:
+            pooled[(p["experiment"], p["arch"])][0] += p["successes"]
+            pooled[(p["experiment"], p["arch"])][1] += p["n"]
+    if not pooled:
+        return []
+    from .study.stats import wilson
+
+    out = ["success over all points (95 % Wilson interval):"]
+    for (k, a), (s, n) in sorted(pooled.items()):
+        w = wilson(s, n)
+        out.append(f"  {k:12s} {a:8s} {s:5d} of {n:5d}  {100 * w.estimate:5.1f} % [{100 * w.low:.1f}, {100 * w.high:.1f}]")
+    return out
 
 
 @app.command("run")

@@ -1,6 +1,6 @@
 """The folder listing is the architecture: imports flow one way.
 
-``cli -> pipeline -> reports -> tuning | emulator -> sysid | export -> contract ->
+``cli -> pipeline -> reports -> study -> tuning | emulator -> sysid | export -> contract ->
 architectures -> lti | models | io -> errors | progress`` (README, "Layout").  A module
 may import its own component and components of a lower layer only; tuning and emulator
 are siblings and do not import each other.
@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYER = {"errors": 0, "progress": 0,
          "io": 1, "models": 1, "lti": 1, "architectures": 2,
          "contract": 3, "sysid": 4, "export": 4, "tuning": 5, "emulator": 5,
-         "reports": 6, "pipeline": 7, "cli": 8}
+         "study": 6, "reports": 7, "pipeline": 8, "cli": 9}
 
 
 def _sources() -> list[Path]:

@@ -9,6 +9,7 @@ from typing import Any, Mapping, Sequence
 from ...errors import OptionError
 from ...models import AxisPlant
 from ...progress import Progress
+from ..assembly.emulator3 import Spiral
 from ..plant import EmulatorConfig
 from .bandwidth import bandwidth_experiment
 from .collision import collision_experiment
@@ -28,7 +29,8 @@ PAPER_RUNS = {"bandwidth": 3, "collision": 10, "trajectory": 5, "peg-in-hole": 1
 def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping[str, Mapping[str, Any]]], *,
                     kinds: Sequence[str] = EXPERIMENTS, axis: str = "x", runs: int | None = None,
                     seed: int = 0, config: EmulatorConfig | None = None, quick: bool = False,
-                    friction: float | None = None, progress: Progress | None = None) -> dict[str, Any]:
+                    friction: float | None = None, spiral: Spiral | None = None,
+                    pose_radius: float | None = None, progress: Progress | None = None) -> dict[str, Any]:
     """Run several experiments for several architectures.
 
     Parameters
@@ -48,6 +50,12 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
     friction : float, optional
         Coulomb friction coefficient of the assembly tasks (default
         :data:`mmtool.emulator.assembly.emulator3.DEFAULT_FRICTION`).
+    spiral : Spiral, optional
+        Search spiral of the assembly tasks (default :data:`.assembly.DEFAULT_SPIRAL`: pitch
+        0.5 mm, 5 mm/s).
+    pose_radius : float, optional
+        Radius of the disc the part's opening lies in around the search's start [m] (the
+        tasks' ``offset_max``, default 1.5 mm).
 
     Returns
     -------
@@ -84,6 +92,10 @@ def run_experiments(plants: Mapping[str, AxisPlant], gains: Mapping[str, Mapping
                     p, arch, g, cycles=1 if quick else 2, **kw)
             else:
                 fr = {} if friction is None else {"mu": friction}
+                if spiral is not None:
+                    fr["spiral"] = spiral
+                if pose_radius is not None:
+                    fr["offset_max"] = pose_radius
                 res.setdefault(k, {})[arch] = assembly_experiment(
                     k, {a: plants[a] for a in ("x", "y", "z")}, arch, {a: per_axis[a] for a in ("x", "y", "z")},
                     timeout=20.0 if quick else 60.0, **fr, **kw)
