@@ -912,7 +912,9 @@ def experiment_cmd(
                               progress=progress)
     table = out["table"]
     write_experiments(json_out, experiment=kind, plant=plant_file, axis=axis, seed=seed, runs=runs, quick=quick,
-                      config=config, gains_files=gains_files, results=out["results"], table=table)
+                      config=config, gains_files=gains_files, results=out["results"], table=table,
+                      variations={k: v for k, v in (("payload", payload), ("k_env_factor", k_env_factor))
+                                  if v != (0.0 if k == "payload" else 1.0)})
     if csv_out is None and kind == "all":
         csv_out = json_out.with_suffix(".csv")
     if csv_out is not None:
@@ -1008,8 +1010,11 @@ def study_cmd(
         rng = fmt(s.high_s) if abs(s.high_s - s.low_s) < 0.05 * max(s.high_s, 1e-9) else \
             f"{fmt(s.low_s)} to {fmt(s.high_s)}"
         resumed = f", {s.n_done} done already" if s.n_done else ""
+        from .emulator.experiments.assembly import TASKS
+
+        why = " (the high end: every assembly run to its time limit)" if set(study.kinds) & set(TASKS) else ""
         typer.echo(f"study {study.name}: {s.n_tasks} tasks ({s.points}){resumed}; on {s.scheduler}; "
-                   f"estimate {rng} (the high end: every assembly run to its time limit)", err=True)
+                   f"estimate {rng}{why}", err=True)
 
     try:
         with progress_renderer(True if quiet else None) as progress:

@@ -685,7 +685,8 @@ def read_gains(path: str | os.PathLike) -> GainsFile:
 
 def experiments_document(*, experiment: str, plant: str, axis: str, seed: int, runs: int | None, quick: bool,
                          config: Any, gains_files: Sequence[str | os.PathLike],
-                         results: Mapping[str, Mapping[str, Any]], table: Any) -> dict[str, Any]:
+                         results: Mapping[str, Mapping[str, Any]], table: Any,
+                         variations: Mapping[str, float] | None = None) -> dict[str, Any]:
     """The experiments JSON (``mmtool experiment --json``, ``experiments.json`` of ``mmtool run``).
 
     Parameters
@@ -709,11 +710,17 @@ def experiments_document(*, experiment: str, plant: str, axis: str, seed: int, r
     results : mapping
         ``{experiment key: {arch: result}}`` (results or their ``to_dict()``).
     table : ComparisonTable or its ``to_dict()``
+    variations : mapping, optional
+        Changes made to the plant file's plant (``payload`` [kg], ``k_env_factor``); written as
+        ``"variations"`` when given.
     """
-    return {"experiment": experiment, "plant": str(plant), "axis": axis, "seed": seed, "runs": runs,
-            "quick": quick, "config": dict(_as_dict(config)), "gains_files": [str(f) for f in gains_files],
-            "results": {k: {a: _as_dict(r) for a, r in per.items()} for k, per in results.items()},
-            "table": _as_dict(table)}
+    d = {"experiment": experiment, "plant": str(plant), "axis": axis, "seed": seed, "runs": runs,
+         "quick": quick, "config": dict(_as_dict(config)), "gains_files": [str(f) for f in gains_files],
+         "results": {k: {a: _as_dict(r) for a, r in per.items()} for k, per in results.items()},
+         "table": _as_dict(table)}
+    if variations:
+        d["variations"] = dict(variations)
+    return d
 
 
 def write_experiments(path: str | os.PathLike, **document: Any) -> Path:

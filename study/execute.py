@@ -96,6 +96,8 @@ class StudyOutcome:
     n_workers: int
     resumed: int = 0
     summary: Mapping[str, Any] = field(default_factory=dict)
+    #: Wall time from submitting the batches to the last result [s] (no cluster start, no calibration)
+    task_seconds: float = 0.0
 
 
 def require_extra() -> None:
@@ -381,7 +383,7 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
     n_workers = 0
     if scheduler is None:
         n_workers = jobs or (os.cpu_count() or 1)
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",  # any free port: no clash with another cluster
                                silence_logs=logging.ERROR, env=dict(_ONE_THREAD))
         client = Client(cluster)
     else:
@@ -434,6 +436,7 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
                                 scheduler=scheduler or f"LocalCluster ({n_workers} workers x 1 thread)"))
         total = len(all_tasks)
         report(progress, "study tasks", len(done), total)
+        t_tasks = time.perf_counter()
         [cfut] = client.scatter([ctx], broadcast=True)
         batches = _batches(todo, n_workers, batch_size)
         futures = [client.submit(run_batch, cfut, b, pure=False, key=f"mmtool-study-{study.digest[:12]}-{b[0].task}")
@@ -450,6 +453,7 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
             failures += [_failure(ctx, t, m) for t, m in res["failed"]]
             n += len(b)
             report(progress, "study tasks", n, total)
+        t_tasks = time.perf_counter() - t_tasks
     except KeyboardInterrupt:
         if futures:
             client.cancel(futures)
@@ -461,11 +465,11 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
         client.close()
         if cluster is not None:
             cluster.close()
-    return _finish(study, out, done_rows, failures, len(all_tasks), n_workers, n_resumed, t_start)
+    return _finish(study, out, done_rows, failures, len(all_tasks), n_workers, n_resumed, t_start, t_tasks)
 
 
 def _finish(study: Study, out: Path, rows: list[dict[str, Any]], failures: list[Failure], n_tasks: int,
-            n_workers: int, n_resumed: int, t_start: float) -> StudyOutcome:
+            n_workers: int, n_resumed: int, t_start: float, t_tasks: float) -> StudyOutcome:
     from .summary import summarize
 
     df = _frame(rows)
@@ -489,4 +493,5 @@ def _finish(study: Study, out: Path, rows: list[dict[str, Any]], failures: list[
     elif fpath.exists():
         fpath.unlink()
     return StudyOutcome(out=out, n_tasks=n_tasks, n_rows=int(len(df)), failures=tuple(failures), files=files,
-                        seconds=time.perf_counter() - t_start, n_workers=n_workers, resumed=n_resumed, summary=summ)
+                        seconds=time.perf_counter() - t_start, n_workers=n_workers, resumed=n_resumed, summary=summ,
+                        task_seconds=t_tasks)

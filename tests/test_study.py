@@ -362,3 +362,5 @@ def test_experiment_options_change_the_run(tmp_path):
     assert s["spiral"]["speed"] == 0.002 and s["offset_max"] == 0.001
     assert s["config"]["noise_F"] == pytest.approx(0.1)
     assert out["slow"]["runs"] != out["base"]["runs"]
+    doc = json.loads((tmp_path / "slow.json").read_text())
+    assert doc["variations"] == {"payload": 0.5} and "variations" not in json.loads((tmp_path / "base.json").read_text())
