@@ -52,7 +52,8 @@ class StudyInterrupted(KeyboardInterrupt):
 @dataclass(frozen=True)
 class StudyStart:
     """What a study is about to do: ``n_tasks`` in all, ``n_done`` already in chunk files
-    (``--resume``), ``n_calibration`` run here to calibrate the estimate, ``n_workers``, the time estimate ``[low_s, high_s]`` of the rest [s]."""
+    (``--resume``), ``n_calibration`` run here to calibrate the estimate, ``n_workers``, the time
+    estimate ``[low_s, high_s]`` of the rest [s]."""
 
     n_tasks: int
     n_done: int
@@ -278,7 +279,7 @@ def _state(study: Study) -> dict[str, Any]:
 
 def _check_resume(out: Path, study: Study, resume: bool) -> None:
     st = out / STATE_FILE
-    has = st.exists() or any((out / "chunks").glob("chunk-*.parquet"))
+    has = any((out / "chunks").glob("chunk-*.parquet"))
     if not resume:
         if has:
             raise OptionError(f"--out {out}: holds an earlier study's chunks; add --resume to go on from them, or "
@@ -383,7 +384,8 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
     n_workers = 0
     if scheduler is None:
         n_workers = jobs or (os.cpu_count() or 1)
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",  # any free port: no clash with another cluster
+        # dashboard on any free port: no clash with another cluster on the machine
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR, env=dict(_ONE_THREAD))
         client = Client(cluster)
     else:
@@ -431,8 +433,8 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
         if on_start is not None:
             from .spec import describe_points
 
-            on_start(StudyStart(n_tasks=len(all_tasks), n_done=n_resumed, n_calibration=len(calib_rows), n_workers=n_workers, low_s=lo, high_s=hi,
-                                points=describe_points(study, ctx.points),
+            on_start(StudyStart(n_tasks=len(all_tasks), n_done=n_resumed, n_calibration=len(calib_rows),
+                                n_workers=n_workers, low_s=lo, high_s=hi, points=describe_points(study, ctx.points),
                                 scheduler=scheduler or f"LocalCluster ({n_workers} workers x 1 thread)"))
         total = len(all_tasks)
         report(progress, "study tasks", len(done), total)
@@ -440,7 +442,7 @@ def run_study(study: Study, out: str | os.PathLike, *, scheduler: str | None = N
         [cfut] = client.scatter([ctx], broadcast=True)
         batches = _batches(todo, n_workers, batch_size)
         futures = [client.submit(run_batch, cfut, b, pure=False, key=f"mmtool-study-{study.digest[:12]}-{b[0].task}")
-                   for i, b in enumerate(batches)]
+                   for b in batches]
         owner = {f.key: b for f, b in zip(futures, batches)}
         n = len(done)
         for fut in as_completed(futures):

@@ -364,3 +364,34 @@ def test_experiment_options_change_the_run(tmp_path):
     assert out["slow"]["runs"] != out["base"]["runs"]
     doc = json.loads((tmp_path / "slow.json").read_text())
     assert doc["variations"] == {"payload": 0.5} and "variations" not in json.loads((tmp_path / "base.json").read_text())
+
+
+def test_retune_per_draw_is_a_pure_function_of_the_draw(tmp_path):
+    """gains = "retune": each draw is tuned again (rb: fast); the row does not depend on what the
+    worker ran before (the per-worker cache of tunings is cleared in between here)."""
+    from mmtool.study import task as task_mod
+    from mmtool.study.execute import prepare_context
+
+    doc, _ = _identify_doc()
+    (tmp_path / "identify.json").write_text(json.dumps(doc))
+    s = read_study(_study(tmp_path, """
+architectures = ["rb"]
+experiments = ["collision"]
+quick = true
+[monte_carlo]
+source = "workspace"
+identify = "identify.json"
+draws = 2
+gains = "retune"
+"""))
+    ctx, to_tune = prepare_context(s)
+    assert ctx.retune and not to_tune and not ctx.gains
+    tasks = [t for t in s.tasks() if t.kind == "collision_inside"]
+    rows = [task_mod.run_task(ctx, t) for t in tasks]
+    tuned = dict(task_mod._TUNED)
+    assert len(tuned) == 3  # nominal + 2 draws, one tuning each
+    assert len({json.dumps(g, sort_keys=True) for g in tuned.values()}) == 3
+    task_mod._TUNED.clear()
+    again = task_mod.run_task(ctx, tasks[2])
+    assert again == rows[2]
+    assert rows[1]["mc_x_macro_fc_hz"] != rows[2]["mc_x_macro_fc_hz"] and "mc_x_macro_fc_hz" not in rows[0]
