@@ -42,7 +42,8 @@ def heatmap_figure(points: Sequence[Mapping[str, Any]], kind: str, x: str, y: st
     ys = sorted({p[y] for p in pts})
     with rc_context(STYLE):
         fig = Figure(figsize=PAGE, layout="constrained")
-        fig.suptitle(f"{kind}: success rate over {x} and {y} (95 % Wilson interval in brackets)")
+        fig.suptitle(f"{kind}: success rate [%] over {x} and {y}, {int(max(p['n'] for p in pts))} runs per point "
+                     f"(95 % Wilson intervals: the curves' bands)")
         axs = fig.subplots(1, len(archs), squeeze=False)[0]
         for ax, arch in zip(axs, archs):
             k = np.zeros((len(ys), len(xs)))
@@ -56,12 +57,14 @@ def heatmap_figure(points: Sequence[Mapping[str, Any]], kind: str, x: str, y: st
             im = ax.imshow(rate, origin="lower", vmin=0, vmax=1, cmap="viridis", aspect="auto")
             from ..study.stats import wilson
 
+            wide = len(xs) * len(archs) > 15  # too narrow a cell for the interval: the rate alone
             for i in range(len(ys)):
                 for j in range(len(xs)):
                     if n[i, j]:
                         w = wilson(int(k[i, j]), int(n[i, j]))
-                        ax.text(j, i, f"{100 * w.estimate:.0f}%\n[{100 * w.low:.0f}, {100 * w.high:.0f}]",
-                                ha="center", va="center", fontsize=7,
+                        txt = f"{100 * w.estimate:.0f}" if wide else \
+                            f"{100 * w.estimate:.0f}%\n[{100 * w.low:.0f}, {100 * w.high:.0f}]"
+                        ax.text(j, i, txt, ha="center", va="center", fontsize=7,
                                 color="white" if w.estimate < 0.6 else "black")
             ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], rotation=45)
             ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys])

@@ -209,7 +209,10 @@ def tiny(tmp_path_factory):
     s = read_study(_study(d, TINY))
     starts = []
     one = run_study(s, d / "one", jobs=1, batch_size=3, on_start=starts.append)
-    two = run_study(s, d / "two", jobs=2, batch_size=2)
+    from distributed import LocalCluster  # an existing cluster of two workers (--scheduler ADDRESS)
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster:
+        two = run_study(s, d / "two", scheduler=cluster.scheduler_address, batch_size=2, on_start=starts.append)
     return {"dir": d, "study": s, "one": one, "two": two, "starts": starts,
             "t1": read_table(d / "one" / "results.parquet"), "t2": read_table(d / "two" / "results.parquet")}
 
@@ -222,8 +225,9 @@ def test_one_and_two_workers_give_the_same_table(tiny):
     assert tiny["one"].n_workers == 1 and tiny["two"].n_workers == 2
     pd.testing.assert_frame_equal(t1, t2)
     assert (tiny["dir"] / "two" / "results.csv").read_text() == (tiny["dir"] / "one" / "results.csv").read_text()
-    st = tiny["starts"][0]
+    st, st2 = tiny["starts"]
     assert st.n_tasks == 24 and st.n_workers == 1 and 0 < st.low_s <= st.high_s
+    assert st2.n_workers == 2 and st2.scheduler.startswith("tcp://")
 
 
 def test_the_table_has_one_row_per_run_with_paired_seeds(tiny):
@@ -395,3 +399,20 @@ gains = "retune"
     again = task_mod.run_task(ctx, tasks[2])
     assert again == rows[2]
     assert rows[1]["mc_x_macro_fc_hz"] != rows[2]["mc_x_macro_fc_hz"] and "mc_x_macro_fc_hz" not in rows[0]
+
+
+def test_cli_maps_an_interrupted_study_to_130_with_the_chunks_named(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from mmtool.cli import app
+    from mmtool.study import execute
+
+    def interrupted(*a, **k):
+        raise execute.StudyInterrupted("interrupted; the 3 finished chunk file(s) are in o/chunks (...); add --resume")
+
+    monkeypatch.setattr(execute, "run_study", interrupted)
+    _gains_files(tmp_path)
+    r = CliRunner().invoke(app, ["study", str(_study(tmp_path, TINY)), "--out", str(tmp_path / "o"), "-q"])
+    assert r.exit_code == 130
+    assert r.stderr.strip() == ("mmtool: error: interrupted; the 3 finished chunk file(s) are in o/chunks (...); "
+                                "add --resume")
