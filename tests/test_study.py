@@ -416,3 +416,15 @@ def test_cli_maps_an_interrupted_study_to_130_with_the_chunks_named(tmp_path, mo
     assert r.exit_code == 130
     assert r.stderr.strip() == ("mmtool: error: interrupted; the 3 finished chunk file(s) are in o/chunks (...); "
                                 "add --resume")
+
+
+def test_jobs_with_a_scheduler_is_refused(tmp_path):
+    from typer.testing import CliRunner
+
+    from mmtool.cli import app
+
+    _gains_files(tmp_path)
+    r = CliRunner().invoke(app, ["study", str(_study(tmp_path, TINY)), "--out", str(tmp_path / "o"),
+                                 "--scheduler", "tcp://127.0.0.1:1", "--jobs", "2", "-q"])
+    assert r.exit_code == 2
+    assert "--jobs sizes the local cluster; a --scheduler cluster has its own workers: drop --jobs" in r.stderr
