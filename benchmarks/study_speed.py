@@ -13,6 +13,11 @@ H-infinity; half the runs each), the study's default friction 0.3 and 5 mm/s spi
   runs are printed apart): tasks per second, and per worker;
 - the plain loop again (the machine's load drifts: the two loop figures bracket it), the load
   average (``os.getloadavg``), and whether the three tables are identical (they must be).
+
+Figures of 2026-12-24 (shared 2-core machine, load average 13.6 -> 18.5, no core free): loop
+35.05 s (28.5 tasks/s), 1 worker 49.03 s (20.4 tasks/s per worker), 2 workers 54.57 s (9.1 per
+worker), loop again 40.38 s; tables identical.  An idle machine was not available: the
+speed-up of a second worker is not measured by these figures (docs/experiments.md, "Studies").
 """
 
 from __future__ import annotations
@@ -82,10 +87,10 @@ rb = "rb.json"
     s_loop2, _ = loop()
     print(f"plain loop again:        {s_loop2:7.2f} s  {len(tasks) / s_loop2:7.1f} tasks/s")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
-    same = all(tables[w].equals(tables[1]) for w in tables) and tables[1].drop(columns=[]).equals(ref)
+    same = all(tables[w].equals(ref) for w in tables)
+    print(f"tables identical (loop, 1 worker, 2 workers): {same}")
     pd.testing.assert_frame_equal(tables[1], ref)
     pd.testing.assert_frame_equal(tables[2], ref)
-    print(f"tables identical (loop, 1 worker, 2 workers): {same}")
 
 
 if __name__ == "__main__":
