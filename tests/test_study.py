@@ -428,3 +428,21 @@ def test_jobs_with_a_scheduler_is_refused(tmp_path):
                                  "--scheduler", "tcp://127.0.0.1:1", "--jobs", "2", "-q"])
     assert r.exit_code == 2
     assert "--jobs sizes the local cluster; a --scheduler cluster has its own workers: drop --jobs" in r.stderr
+
+
+def test_robot_period_and_latency_are_snapped_to_whole_controller_periods_and_recorded(tmp_path):
+    from mmtool.emulator.variation import snap_to_period
+    from mmtool.study.execute import prepare_context
+    from mmtool.study.task import run_task
+
+    assert snap_to_period("robot_period", 0.0083, 1e-3, minimum=1) == (0.008, 8)
+    assert snap_to_period("robot_period", 0.0002, 1e-3, minimum=1) == (0.001, 1)
+    assert snap_to_period("robot_delay", 0.0004, 1e-3, minimum=0) == (0.0, 0)
+    _gains_files(tmp_path)
+    s = read_study(_study(tmp_path, BASE.replace('["unified", "rb"]', '["rb"]').replace("repetitions = 3", "")
+                          .replace('unified = "unified.json"\n', "")
+                          + "[sweep]\nrobot_period = [0.0083]\nrobot_delay = [0.0026]\n"))
+    ctx, _ = prepare_context(s)
+    row = run_task(ctx, s.tasks()[0])
+    assert (row["robot_period"], row["robot_period_snapped"]) == (0.0083, 0.008)
+    assert (row["robot_delay"], row["robot_delay_snapped"]) == (0.0026, 0.003)
