@@ -76,6 +76,10 @@ _API: dict[str, tuple[str, str]] = {
     "board_experiment": ("emulator.experiments.assembly", "board_experiment"),
     "build_report": ("reports.pdf", "build_report"),
     "run_pipeline": ("pipeline", "run_pipeline"),
+    # studies (the study extra: dask, distributed, pyarrow)
+    "read_study": ("study.spec", "read_study"),
+    "run_study": ("study.execute", "run_study"),
+    "read_study_table": ("study.execute", "read_table"),
     # errors
     "MMToolError": ("errors", "MMToolError"),
     "DataError": ("errors", "DataError"),
