@@ -414,11 +414,6 @@ def units() -> Mapping[str, str]:
     return {k: RANGES[k][2] for k in PARAMETERS}
 
 
-def applies(name: str, kind: str) -> bool:
-    """Whether parameter ``name`` changes the task kind ``kind``."""
-    return PARAMETERS[name][1] == "all" or kind in TASKS
-
-
 def describe_points(study: Study, points: Sequence[Mapping[str, Any]]) -> str:
     """``"24 points (grid friction x spiral_speed) x 50 repetitions x 3 architectures x 3 experiments"``."""
     what = f"{study.design} {' x '.join(a.name for a in study.sweep)}" if study.sweep else "no sweep"

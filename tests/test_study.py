@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mmtool.errors import DataError, OptionError
-from mmtool.study.spec import parse_study, read_study, run_seed
+from mmtool.study.spec import read_study, run_seed
 from mmtool.study.stats import km_median, paired, wilson
 
 ROOT = Path(__file__).resolve().parents[1]
