@@ -154,14 +154,20 @@ def mc_figure(df, kind: str) -> Figure:
                 draws = draws[np.isfinite(draws)]
                 if draws.size:
                     ax.hist(draws, bins=min(30, max(5, draws.size // 3)), color=ARCH_COLORS.get(a, "0.5"), alpha=0.7)
+                lines = []
                 if 0 in per.index and np.isfinite(per.loc[0]):
-                    ax.axvline(per.loc[0], color="black", lw=1.5, label=f"nominal {per.loc[0]:.4g}")
-                    ax.legend(loc="best")
+                    ax.axvline(per.loc[0], color="black", lw=1.5)
+                    lines.append(f"nominal {per.loc[0]:.4g}")
                 if draws.size:
                     q = np.quantile(draws, [0.05, 0.5, 0.95])
-                    ax.set_title(f"{a}: {m} 5/50/95 %: {q[0]:.4g} / {q[1]:.4g} / {q[2]:.4g}", fontsize=8)
-                ax.set_xlabel(f"{m} [{unit}]" if unit not in ("-", "") else m)
-                ax.set_ylabel("draws")
+                    lines += [f"5 % {q[0]:.4g}", f"50 % {q[1]:.4g}", f"95 % {q[2]:.4g}"]
+                ax.text(0.02, 0.98, "\n".join(lines), transform=ax.transAxes, va="top", ha="left", fontsize=6.5,
+                        bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+                if i == 0:
+                    ax.set_title(m, fontsize=8)
+                ax.tick_params(labelsize=6.5)
+                ax.set_xlabel(f"[{unit}]" if unit not in ("-", "") else "", fontsize=7)
+                ax.set_ylabel(f"{a}: draws" if j == 0 else "", fontsize=8, color=ARCH_COLORS.get(a, "black"))
     return fig
 
 

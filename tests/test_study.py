@@ -446,3 +446,19 @@ def test_robot_period_and_latency_are_snapped_to_whole_controller_periods_and_re
     row = run_task(ctx, s.tasks()[0])
     assert (row["robot_period"], row["robot_period_snapped"]) == (0.0083, 0.008)
     assert (row["robot_delay"], row["robot_delay_snapped"]) == (0.0026, 0.003)
+
+
+def test_monte_carlo_page_marks_the_nominal_value():
+    import pandas as pd
+
+    from mmtool.reports.study_pages import mc_figure
+
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"draw": np.repeat(np.arange(21), 2), "arch": ["unified", "rb"] * 21,
+                       "experiment": "bandwidth", "cutoff_hz": rng.normal(10, 0.1, 42),
+                       "frf_cutoff_hz": rng.normal(10, 0.1, 42), "fit_percent": rng.normal(97, 0.1, 42)})
+    fig = mc_figure(df, "bandwidth")
+    ax = fig.axes[0]  # rb, cutoff_hz
+    nominal = df[(df.draw == 0) & (df.arch == "rb")]["cutoff_hz"].iloc[0]
+    assert [ln.get_xdata()[0] for ln in ax.lines] == [nominal]
+    assert f"nominal {nominal:.4g}" in ax.texts[0].get_text()
