@@ -67,7 +67,8 @@ PARAMETERS = {
     "noise_scale": ("", "all"),
 }
 #: The task kinds: ``mmtool experiment``'s, with collision split into its two gaps.
-KINDS = ("bandwidth", "collision_inside", "collision_outside", "trajectory") + TASKS
+KINDS = ("bandwidth", "collision_inside", "collision_outside", "trajectory") + TASKS + (
+    "free-air-hold", "free-air-step")
 #: Monte Carlo sources, named apart: each fit's ``param_cov`` (estimation uncertainty) or the
 #: groups' ``param_cov`` over the workspace positions (workspace variation).
 MC_SOURCES = ("estimation", "workspace")

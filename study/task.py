@@ -39,6 +39,9 @@ METRICS: Mapping[str, tuple[tuple[str, str, str], ...]] = {
     "trajectory": (("max_force_error", "N", "lower"), ("force_rmse", "N", "lower"), ("xp_rmse", "m", "lower"),
                    ("overshoot", "N", "lower")),
     **{t: _ASSEMBLY for t in TASKS},
+    "free-air-hold": (("max_xp", "m", "lower"), ("end_stop_fraction", "-", "lower"), ("max_travel", "m", "lower")),
+    "free-air-step": (("t_band", "s", "lower"), ("overshoot", "-", "lower"), ("max_xp", "m", "lower"),
+                      ("end_stop_fraction", "-", "lower"), ("max_travel", "m", "lower")),
 }
 
 
@@ -196,6 +199,14 @@ def _experiment(ctx: Context, task: Task, plant: Plant, gains, cfg, seed: int, v
         r = collision_experiment(p, arch, g, gap=2e-3 if inside else 10e-3, duration=dur, runs=1, seed=seed,
                                  config=cfg).runs[0]
         return {m: getattr(r, m) for m, _, _ in METRICS[k]}
+    if k in ("free-air-hold", "free-air-step"):  # on the study's axis (mmtool experiment: every axis)
+        from ..emulator.experiments.free_air import free_air_run
+
+        r = free_air_run(p, arch, g, step=1e-3 if k == "free-air-step" else 0.0, duration=5.0 if q else 10.0,
+                         seed=seed, config=cfg)
+        return {m: getattr(r, m) for m, _, _ in METRICS[k]}
+    if k != "trajectory":
+        raise OptionError(f"study task kind {k!r} unknown (internal)")
     r = trajectory_experiment(p, arch, g, runs=1, seed=seed, cycles=1 if q else 2, config=cfg).runs[0]
     return {m: getattr(r, m) for m, _, _ in METRICS[k]}
 

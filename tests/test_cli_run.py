@@ -56,12 +56,19 @@ def check_consistent(out):
         assert t["arch"] == arch and t["axis"] == "x" and t["stable"]
         assert t["method"] == ("manual" if arch == "lf" else "hinf")
         bws[arch] = t["bandwidth_hz"]
-    assert bws["unified"] > bws["lf"] > bws["rb"] > 0  # the paper's ranking, even with quick settings
+        # certified in every contact state (docs/tuning.md section 10)
+        assert t["stable_all_states"] and t["contact_states"][0]["label"] == "free air"
+    # unified must hold in free air too, which costs it the paper's lead over lf (docs/tuning.md
+    # section 10); both stay well ahead of rb
+    assert min(bws["unified"], bws["lf"]) > 2 * bws["rb"] > 0
     exp = json.loads((out / "experiments.json").read_text())
-    assert set(exp["results"]) == {"bandwidth", "collision_inside", "collision_outside", "trajectory"}
+    assert set(exp["results"]) == {"bandwidth", "collision_inside", "collision_outside", "trajectory",
+                                   "free-air-hold", "free-air-step"}
+    for arch in ("unified", "lf", "rb"):  # quick tunes axis x only: the free-air experiments run there
+        assert list(exp["results"]["free-air-hold"][arch]["axes"]) == ["x"]
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     assert len(rows) == len(exp["table"]["rows"]) and rows[0]["metric"] == "cutoff_hz"
-    assert float(rows[0]["unified"]) > float(rows[0]["lf"]) > float(rows[0]["rb"])
+    assert min(float(rows[0]["unified"]), float(rows[0]["lf"])) > float(rows[0]["rb"])
 
 
 def check_contract(out, tmp_path):
@@ -144,7 +151,8 @@ def test_parallel_jobs_give_the_results_of_one_job(tmp_path, monkeypatch):
     docs = {}
     for jobs in (1, 2):
         out = tmp_path / f"j{jobs}"
-        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("bandwidth", "collision"), runs=2)
+        res = run_pipeline(MANIFEST, out, quick=True, jobs=jobs, experiments=("bandwidth", "collision", "free-air-hold"),
+                           runs=2)
         assert set(res.seconds) == {"identify", "tune", "experiments", "report"}
         docs[jobs] = {name: _without(json.loads((out / name).read_text()), ("seconds", "plant", "gains_files"))
                       for name in ("tune_unified.json", "tune_lf.json", "tune_rb.json", "experiments.json")}

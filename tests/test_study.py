@@ -462,3 +462,16 @@ def test_monte_carlo_page_marks_the_nominal_value():
     nominal = df[(df.draw == 0) & (df.arch == "rb")]["cutoff_hz"].iloc[0]
     assert [ln.get_xdata()[0] for ln in ax.lines] == [nominal]
     assert f"nominal {nominal:.4g}" in ax.texts[0].get_text()
+
+
+@pytest.mark.parametrize("kind", ["free-air-hold", "free-air-step", "trajectory"])
+def test_every_experiment_of_mmtool_experiment_is_a_study_task(tmp_path, kind):
+    from mmtool.study.execute import prepare_context
+    from mmtool.study.task import METRICS, run_task
+
+    _gains_files(tmp_path)
+    s = read_study(_study(tmp_path, BASE.replace('["unified", "rb"]', '["rb"]').replace("repetitions = 3", "")
+                          .replace('unified = "unified.json"\n', "").replace('["peg-in-hole"]', f'["{kind}"]')))
+    ctx, _ = prepare_context(s)
+    row = run_task(ctx, s.tasks()[0])
+    assert row["experiment"] == kind and all(m in row for m, _, _ in METRICS[kind])
