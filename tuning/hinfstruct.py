@@ -47,11 +47,22 @@ work on nonsmooth, locally Lipschitz functions (the method of HIFOO):
   several equal peaks and an active margin, where BFGS alone stalls
   (:mod:`~mmtool.tuning.polish`).
 
-Unbounded parameters are scaled by the magnitude of their initial value: start values of
-the right order of magnitude (e.g. a gain of 1e-4 given as 1e-4, not 0) matter.
+* certified norms: each start's final point is checked by the Hamiltonian at ``f (1 + 1e-6)``
+  (:func:`~mmtool.tuning.hinfnorm.certify_norm`); where AB13DD missed the global peak (COMPleib
+  DIS5), that plant's norm is certified at every evaluation of the start from then on and the
+  descent goes on from the true value;
+* balancing: unbounded parameters are tuned in units of the magnitude of their initial value;
+  one that starts at 0 in the unit the problem gives it
+  (:func:`~mmtool.tuning.problem.parameter_scales`: the closed loop's relative sensitivity to
+  it in balanced state coordinates, a power of 2), so the starts and steps do not depend on
+  the units of the plant's signals; its random starts try magnitudes of ``10^U(-1.5, 1.5)``
+  times that unit;
+* effort: ``starts=0`` and ``restarts=-1`` choose the starts and the rounds of restarts (while
+  the starts disagree) from the problem's size (:func:`problem_work`).
 
-The returned ``gamma`` is recomputed with AB13DD on a closed loop rebuilt in
-numpy from :meth:`Controller.to_ss` (independent of the casadi expressions).
+The returned ``gamma`` is recomputed on a closed loop rebuilt in numpy from
+:meth:`Controller.to_ss` (independent of the casadi expressions), by AB13DD certified by the
+Hamiltonian (``gamma_ab13dd`` keeps AB13DD's alone).  ``docs/tuning.md`` section 3.
 
 References
 ----------
@@ -79,10 +90,14 @@ from ..architectures.controller import Controller
 from ..errors import OptionError, UnstableError
 from ..progress import report
 from .derivatives import abscissa_grad, sigma_max_at, sigma_max_grad
-from .generalized import GeneralizedPlant, closed_loop, closed_loop_norm, with_ny
-from .hinfnorm import norm_of, spectral_abscissa
+from .generalized import GeneralizedPlant, closed_loop_norm, with_ny
+from .hinfnorm import certify_norm, norm_of, spectral_abscissa
 from .polish import minimax_sqp
+from .problem import ClosedLoopProblem, parameter_scales
 from .transform import BoundedTransform
+
+#: The problem type's former name here (tests and older callers).
+_Problem = ClosedLoopProblem
 
 __all__ = ["HinfstructResult", "hinfstruct", "resolve_jobs"]
 
@@ -96,10 +111,17 @@ class HinfstructResult:
     values : dict
         Every parameter's value (tuned and fixed), by name, SI units.
     gamma : float
-        Exact worst-case ``||T_zw||_inf`` over the plants (AB13DD on the
-        rebuilt closed loop); meaningful only if ``stable``.
+        Exact worst-case ``||T_zw||_inf`` over the plants on the rebuilt closed loop, certified:
+        AB13DD's value confirmed (or, where AB13DD missed the global peak, raised) by the
+        Hamiltonian at ``gamma (1 + 1e-6)`` (:func:`~mmtool.tuning.hinfnorm.certify_norm`);
+        meaningful only if ``stable``.
     gammas : tuple of float
-        Exact norm per plant.
+        Certified norm per plant.
+    gamma_ab13dd : float
+        What AB13DD alone gave for the worst plant (a diagnostic: below ``gamma`` where it missed
+        the peak).
+    certified : bool
+        Every plant's norm has its Hamiltonian certificate.
     stable : bool
         Every closed loop is stable.
     abscissa : float
@@ -122,6 +144,8 @@ class HinfstructResult:
     values: dict[str, float]
     gamma: float
     gammas: tuple[float, ...]
+    gamma_ab13dd: float
+    certified: bool
     stable: bool
     abscissa: float
     abscissa_max: float
@@ -139,66 +163,10 @@ class HinfstructResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"values": dict(self.values), "gamma": self.gamma, "gammas": list(self.gammas),
+                "gamma_ab13dd": self.gamma_ab13dd, "certified": self.certified,
                 "stable": self.stable, "abscissa": self.abscissa, "abscissa_max": self.abscissa_max,
                 "margin_met": self.margin_met, "peak_hz": self.peak_hz, "iterations": self.iterations,
                 "seconds": self.seconds, "message": self.message, "starts": list(self.starts)}
-
-
-class _Problem:
-    """Numerical closed-loop matrices and their parameter derivatives for all plants (casadi)."""
-
-    def __init__(self, plants: Sequence[GeneralizedPlant], controller: Controller,
-                 values: Mapping[str, float] | None = None):
-        import casadi as ca
-
-        self.controller = controller
-        self.free_idx = [k for k, p in enumerate(controller.params) if not p.fixed]
-        fixed_values = controller.values(values)
-        nf = len(self.free_idx)
-        xs = ca.SX.sym("theta", nf)
-        th = []
-        j = 0
-        for k, p in enumerate(controller.params):
-            if p.fixed:
-                th.append(ca.SX(fixed_values[p.name]))
-            else:
-                th.append(xs[j])
-                j += 1
-        theta = ca.vertcat(*th) if th else ca.SX(0, 1)
-        K = controller.ss(theta)
-        self.plants = plants
-        self.parts = [p.partition() for p in plants]
-        self.shapes = []
-        self._buffers = []
-        self._arg = np.zeros(nf)
-        for parts in self.parts:
-            Acl, Bcl, Ccl, Dcl = closed_loop(parts, K)
-            mats = [ca.SX(M) for M in (Acl, Bcl, Ccl, Dcl)]
-            vec = ca.vertcat(*[ca.vec(M) for M in mats])
-            jac = ca.jacobian(vec, xs)
-            self.shapes.append([M.shape for M in mats])
-            # dense outputs written straight into numpy arrays (casadi's FunctionBuffer): converting
-            # the DM results element by element cost more than evaluating them
-            dense = ca.Function("cl_dense", [xs], [ca.densify(vec), ca.densify(jac)])
-            buf, run = dense.buffer()
-            out_vec, out_jac = np.zeros(vec.shape[0]), np.zeros((nf, vec.shape[0]))
-            buf.set_arg(0, memoryview(self._arg))
-            buf.set_res(0, memoryview(out_vec))
-            buf.set_res(1, memoryview(out_jac))  # column-major (nvec x nf) = row-major (nf x nvec)
-            self._buffers.append((dense, buf, run, out_vec, out_jac))
-
-    def matrices(self, v: np.ndarray) -> list[tuple[list[np.ndarray], np.ndarray]]:
-        out = []
-        self._arg[:] = v
-        for (_, _, run, out_vec, out_jac), shapes in zip(self._buffers, self.shapes):
-            run()
-            vec, jac = out_vec.copy(), out_jac.T.copy()
-            mats, off = [], 0
-            for r, c in shapes:
-                mats.append(vec[off:off + r * c].reshape(c, r).T)  # casadi vec is column-major
-                off += r * c
-            out.append((mats, jac))
-        return out
 
 
 class _Objective:
@@ -210,6 +178,21 @@ class _Objective:
         self.phase = 1
         self.evals = 0
         self._peaks: list[float] | None = None  # per plant, the peak frequency of the latest exact evaluation
+        #: plants whose AB13DD value the Hamiltonian certificate raised at some point of this start:
+        #: from then on their norm is certified (and raised) at every evaluation
+        self.hard: set[int] = set()
+
+    def norm(self, p: int, mats: list[np.ndarray]) -> tuple[float, float]:
+        """``(gamma, peak_w)`` of plant ``p``'s closed loop: AB13DD, certified by the Hamiltonian for a
+        plant in :attr:`hard` (where AB13DD was caught missing the global peak)."""
+        g, w = norm_of(*mats, 1e-8)
+        if p in self.hard and math.isfinite(g):
+            try:
+                c = certify_norm(*mats, g, w)
+                g, w = c.gamma, c.peak_w
+            except np.linalg.LinAlgError:
+                pass
+        return g, w
 
     def state(self, x: np.ndarray) -> dict[str, Any]:
         v, dv = self.tr.to_v(x)
@@ -252,8 +235,8 @@ class _Objective:
                 if lb + pen > bound:
                     return lb + pen, None, st
         gams, peaks = [], []
-        for (mats, _), a in zip(st["res"], st["alphas"]):
-            g, w = norm_of(*mats, 1e-8)
+        for p, (mats, _) in enumerate(st["res"]):
+            g, w = self.norm(p, mats)
             if not math.isfinite(g):
                 return math.inf, np.zeros_like(x), st
             gams.append(g)
@@ -362,7 +345,8 @@ def _bfgs(fun: Callable, x0: np.ndarray, *, max_iter: int, f_target: float = -ma
 def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller: Controller, *,
                starts: int = 8, seed: int = 0, abscissa_max: float = -0.05,
                init: Mapping[str, float] | None = None, max_iter: int = 200,
-               spread: float = 1.0, ftol: float = 1e-8, jobs: int = 1, progress=None) -> HinfstructResult:
+               spread: float = 1.0, ftol: float = 1e-8, jobs: int = 1, restarts: int = 0,
+               progress=None) -> HinfstructResult:
     """Tune a fixed-structure controller: minimize the worst-case ``||T_zw||_inf`` over plants.
 
     Parameters
@@ -374,7 +358,8 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         Tunable structure; its parameters' values are the first start.
     starts : int, keyword-only
         Number of starts: the first from ``init`` / the initial values, the others random
-        (seeded) around them.
+        (seeded) around them; ``0``: from the problem's size (:func:`auto_starts`: 12 for small
+        problems, else 8).
     seed : int, keyword-only
         Seed of the random starts.
     abscissa_max : float, keyword-only
@@ -393,6 +378,12 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         platform forks).  This process works on the starts too, and it forks only where a
         start is slow enough for the parallel run to save more than the fork costs
         (:data:`FORK_COST_S`, :func:`_run_starts`).  The result does not depend on it.
+    restarts : int, keyword-only
+        Rounds of 4 more starts (half around the best point so far, half fresh) run while the
+        starts disagree (fewer than 2 end within 0.1 % of the best, or none
+        met the margin); ``-1``: as many
+        as the problem's size allows (2 for small problems, 1 for medium, 0 for large:
+        :func:`_restart_rounds`).  The result stays a deterministic function of the seed.
     progress : callable, optional
         ``progress("hinfstruct start", k, starts)``: ``k = 0`` before the first start, then
         after every start (:mod:`mmtool.progress`).
@@ -415,8 +406,10 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
     plants = [with_ny(p, controller) for p in plants]
     if not plants:
         raise OptionError("plants: give at least one GeneralizedPlant")
-    if starts < 1:
-        raise OptionError(f"starts={starts}: need at least 1 start")
+    if not isinstance(starts, int) or starts < 0:
+        raise OptionError(f"starts={starts}: need at least 1 start (0: chosen from the problem's size)")
+    if not isinstance(restarts, int) or restarts < -1:
+        raise OptionError(f"restarts={restarts}: give a number of rounds >= 0, or -1 to choose it from the problem")
     if max_iter < 1:
         raise OptionError(f"max_iter={max_iter}: need at least 1 iteration")
     if not abscissa_max < 0:
@@ -434,21 +427,42 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
         threadpool_limits = None
     limiter = threadpool_limits(limits=1) if threadpool_limits is not None else _nullctx()
     with limiter:
-        prob = _Problem(plants, controller, values0)
-        tr = BoundedTransform(free)
+        prob = ClosedLoopProblem(plants, controller, values0)
         v0 = np.array([p.value for p in free], float)
+        # balancing: a parameter starting at 0 is tuned in the unit the problem gives it
+        tr = BoundedTransform(free, parameter_scales(prob, v0) if np.any(v0 == 0) else None)
+        work = problem_work(prob, len(free))
+        if starts == 0:
+            starts = auto_starts(work)
         rng = np.random.default_rng(seed)
-        xstarts = [tr.to_x(v0)] + [tr.random_x(rng, v0, spread) for _ in range(starts - 1)]
+        xstarts = [tr.to_x(v0)] + _fresh_starts(tr, rng, v0, spread, starts - 1)
         best = None
         finals = []
         best_alpha = math.inf
-        report(progress, "hinfstruct start", 0, starts)
-        for k, out in enumerate(_run_starts(prob, tr, xstarts, abscissa_max, max_iter, ftol, jobs)):
-            finals.append(out[1])
-            best_alpha = min(best_alpha, out[2]["alpha"])
-            if out[1] < (best[1] if best else math.inf):
-                best = out
-            report(progress, "hinfstruct start", k + 1, starts)
+        total = starts
+        report(progress, "hinfstruct start", 0, total)
+        rounds = _restart_rounds(restarts, work)
+        for rnd in range(rounds + 1):
+            if rnd > 0:
+                if _agree(finals):
+                    break
+                # the starts disagree (or none met the margin): another round, half around the best
+                # point, half fresh
+                size = RESTART_MIN
+                if best is not None and math.isfinite(best[1]):
+                    vb, _ = tr.to_v(best[0])
+                    near = size // 2
+                    xstarts = [tr.random_x(rng, vb, RESTART_SPREAD, RESTART_SPREAD) for _ in range(near)]
+                else:
+                    near, xstarts = 0, []
+                xstarts += _fresh_starts(tr, rng, v0, spread, size - near)
+                total += size
+            for out in _run_starts(prob, tr, xstarts, abscissa_max, max_iter, ftol, jobs):
+                finals.append(out[1])
+                best_alpha = min(best_alpha, out[2]["alpha"])
+                if out[1] < (best[1] if best else math.inf):
+                    best = out
+                report(progress, "hinfstruct start", len(finals), total)
     if best is None or not math.isfinite(best[1]):
         raise UnstableError(f"no start found a controller with spectral abscissa <= {abscissa_max} "
                             f"({starts} starts, seed {seed}; the best reached {best_alpha:.4g} 1/s); give a "
@@ -459,17 +473,80 @@ def hinfstruct(plants: GeneralizedPlant | Sequence[GeneralizedPlant], controller
     values = dict(values0)
     for p, val in zip(free, v):
         values[p.name] = float(val)
-    norms = [closed_loop_norm(p, controller, values) for p in plants]
+    norms = [closed_loop_norm(p, controller, values) for p in plants]  # certified (hinf_norm)
     gammas = tuple(r.gamma for r in norms)
     k = int(np.argmax(gammas))
     alpha = max(r.abscissa for r in norms)
     return HinfstructResult(values=values, gamma=float(gammas[k]), gammas=gammas,
+                            gamma_ab13dd=float(max(r.gamma_ab13dd for r in norms)),
+                            certified=all(r.certified for r in norms),
                             stable=all(r.stable for r in norms), abscissa=float(alpha),
                             abscissa_max=abscissa_max,
                             margin_met=bool(alpha <= abscissa_max + 1e-6 * abs(abscissa_max)),
                             peak_hz=float(norms[k].peak_hz), iterations=iters,
                             seconds=time.perf_counter() - t0, message=msg, starts=tuple(finals),
                             controller=controller)
+
+
+def _fresh_starts(tr: BoundedTransform, rng: np.random.Generator, v0: np.ndarray, spread: float,
+                  count: int) -> list[np.ndarray]:
+    """``count`` random starts around ``v0``; a parameter starting at 0 is drawn at a magnitude of its
+    scale times ``10^u``, ``u`` uniform in :data:`ZERO_DECADES`, drawn for each parameter (the gains of
+    a problem are known only up to the unit its balancing gives them, so the starts try several
+    orders of magnitude and several ratios between the gains: on COMPleib HE5 and DIS2 every start
+    at the unit magnitude ended in the same poor local minimum)."""
+    if not np.any(v0 == 0):  # every parameter has a magnitude of its own (the warm starts of a tune)
+        return [tr.random_x(rng, v0, spread) for _ in range(count)]
+    out = []
+    for _ in range(count):
+        u = rng.uniform(*ZERO_DECADES, size=v0.size)
+        out.append(tr.random_x(rng, v0, spread, 10.0 ** u))
+    return out
+
+
+def _agree(finals: Sequence[float]) -> bool:
+    """The starts agree: at least :data:`AGREE_STARTS` of them end within :data:`AGREE_TOL` of the best."""
+    fin = [f for f in finals if math.isfinite(f)]
+    if not fin:
+        return False
+    b = min(fin)
+    return sum(1 for f in fin if f <= b + AGREE_TOL * abs(b) + 1e-300) >= min(AGREE_STARTS, len(finals))
+
+
+def problem_work(prob: ClosedLoopProblem, n_free: int) -> float:
+    """A start's work, from the problem's size: closed-loop states^3 / 1000 x free parameters x plants
+    (the norm's cost grows as n^3, the evaluations a start needs with the parameters)."""
+    n = sum(s[0][0] for s in prob.shapes)
+    return n ** 3 / 1000.0 * max(n_free, 1) * len(prob.shapes)
+
+
+def auto_starts(work: float) -> int:
+    """Starts for a problem of :func:`problem_work` ``work`` (``starts=0``): 12 for small problems, where a
+    poor local minimum can catch 8 of 8 starts (COMPleib HE5), else 8."""
+    return 12 if work <= SMALL_WORK else 8
+
+
+def _restart_rounds(restarts: int, work: float) -> int:
+    """Rounds of restarts allowed (``restarts < 0``: from the problem's size, :data:`RESTART_WORK`)."""
+    if restarts >= 0:
+        return restarts
+    return 2 if work <= RESTART_WORK else (1 if work <= 4 * RESTART_WORK else 0)
+
+
+#: Magnitudes (decades, around the balancing's unit) of the random starts of a parameter that starts at 0.
+ZERO_DECADES = (-1.5, 1.5)
+#: Starts agree when :data:`AGREE_STARTS` of them end within a relative :data:`AGREE_TOL` of the best.
+AGREE_TOL = 1e-3
+AGREE_STARTS = 2
+#: Starts of a round of restarts.
+RESTART_MIN = 4
+#: Relative spread of the restarts around the best point so far.
+RESTART_SPREAD = 0.5
+#: Size (closed-loop states^3 / 1000 x free parameters x plants) up to which two rounds of restarts are
+#: allowed by default, one round up to 4 times that.
+RESTART_WORK = 5.0
+#: :func:`problem_work` up to which ``starts=0`` means 12 starts.
+SMALL_WORK = 1.0
 
 
 #: The problem the forked workers of :func:`_run_starts` solve (set in the parent just before
@@ -652,8 +729,17 @@ class _nullctx:
         return False
 
 
-def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float, max_iter: int, ftol: float):
-    """Phase 1 (abscissa below the margin) then phase 2 (penalized norm); returns (x, f, state, iters, msg)."""
+def _solve_one(prob: ClosedLoopProblem, tr: BoundedTransform, x0: np.ndarray, amax: float, max_iter: int,
+               ftol: float):
+    """Phase 1 (abscissa below the margin) then phase 2 (penalized norm), then the certificate;
+    returns (x, f, state, iters, msg).
+
+    The start's final point is certified: every plant's AB13DD norm there is checked by the
+    Hamiltonian (:func:`~mmtool.tuning.hinfnorm.certify_norm`).  Where the Hamiltonian raises it
+    (AB13DD missed the global peak), that plant's norm is certified at every evaluation from
+    then on and the descent goes on from the true value (at most :data:`CERTIFY_ROUNDS` times),
+    so ``f`` is a certified value.
+    """
     obj = _Objective(prob, tr, amax)
     st = obj.state(x0)
     x = x0
@@ -670,6 +756,47 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
     if not math.isfinite(f0):
         return x, math.inf, st, iters, "not stabilized"
     obj.mu = 10.0 * max(f0, 1e-12) / abs(amax)
+    x, f, st, iters, msg = _descend(obj, prob, tr, x, amax, max_iter, ftol, iters)
+    if not math.isfinite(f):
+        return x, f, st, iters, msg
+    for _ in range(CERTIFY_ROUNDS):
+        raised = _uncertified(obj, x)
+        if not raised:
+            break
+        obj.hard |= raised
+        obj._peaks = None
+        f_ab = f
+        f, _, st = obj(x)  # the true (certified) value at the point
+        msg = (f"{msg}; AB13DD missed the peak of plant(s) {sorted(raised)}: {f_ab:.6g} certified as "
+               f"{f:.6g}, descent goes on")
+        xn, fn, stn, iters, msg2 = _descend(obj, prob, tr, x, amax, max_iter, ftol, iters)
+        if math.isfinite(fn) and fn < f:
+            x, f, st = xn, fn, stn
+            msg = f"{msg}: {msg2}"
+    return x, f, st, iters, msg
+
+
+def _uncertified(obj: _Objective, x: np.ndarray) -> set[int]:
+    """The plants whose AB13DD norm at ``x`` the Hamiltonian certificate raises (not in ``obj.hard``)."""
+    st = obj.state(x)
+    out = set()
+    for p, (mats, _) in enumerate(st["res"]):
+        if p in obj.hard:
+            continue
+        g, w = norm_of(*mats, 1e-8)
+        try:
+            if certify_norm(*mats, g, w).raised:
+                out.add(p)
+        except np.linalg.LinAlgError:
+            continue
+    return out
+
+
+def _descend(obj: _Objective, prob: ClosedLoopProblem, tr: BoundedTransform, x: np.ndarray, amax: float,
+             max_iter: int, ftol: float, iters: int):
+    """Phase 2 from a point that meets the margin: BFGS restarts, then the SQP polish rounds;
+    returns (x, f, state, iters, msg) (``f = inf``: the margin was not met)."""
+    obj.phase = 2
     msg = ""
     f_prev = math.inf
     for _ in range(6):
@@ -691,7 +818,7 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
     # polish again, up to POLISH_ROUNDS polishes, while they improve
     for rnd in range(POLISH_ROUNDS):
         try:
-            xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol)
+            xs, fs, its = minimax_sqp(prob, tr, x, amax, max(50, max_iter // 4), ftol, hard=frozenset(obj.hard))
         except np.linalg.LinAlgError:  # e.g. a pole met exactly on a grid frequency: keep the BFGS point
             xs, fs, its = x, math.inf, 0
         iters += its
@@ -713,6 +840,10 @@ def _solve_one(prob: _Problem, tr: BoundedTransform, x0: np.ndarray, amax: float
         x, f, st = xb, fb, stb
         msg = f"{msg}; BFGS {fb:.6g}"
     return x, f, st, iters, msg
+
+
+#: Most times a start's final point is certified, found low and descended from again (:func:`_solve_one`).
+CERTIFY_ROUNDS = 3
 
 
 #: Most SQP polishes of one start (:func:`_solve_one`), with a BFGS run between two: where the
