@@ -125,6 +125,19 @@ OPTIONS: dict[str, Limit] = {
     "--max-iter": Limit(1, 1_000_000, "-", "BFGS iterations per start (the default 1000 converges on COMPleib)",
                         warn_hi=100_000),
     "--runs": Limit(1, 1000, "-", "repetitions of an experiment (the paper: 3-10)", warn_hi=100),
+    "--spiral-speed": Limit(1e-5, 0.1, "m/s", "the search spiral's speed along its path, in m/s (5 mm/s is 0.005): "
+                            "below 10 um/s it finds no hole within a task's time limit, above 0.1 m/s it outruns "
+                            "the micro's velocity limit"),
+    "--spiral-pitch": Limit(1e-5, 5e-3, "m", "the spiral's radial step per turn, in m (0.5 mm is 0.0005): a step "
+                            "above 5 mm jumps over a hole's capture radius"),
+    "--pose-radius": Limit(1e-6, 0.02, "m", "the radius of the part's pose uncertainty, in m (1.5 mm is 0.0015): "
+                           "beyond 20 mm the search does not reach the part within a task's time limit"),
+    "--payload": Limit(0.0, 50.0, "kg", "mass added to the passive side of the end-effector; 50 kg is beyond any "
+                       "macro-micro end-effector's payload"),
+    "--noise-scale": Limit(0.0, 100.0, "-", "a factor on the emulator's default sensor noise; 100 times it is "
+                           "below any usable force or position sensor"),
+    "--k-env-factor": Limit(1e-3, 1e3, "-", "a factor on every axis's contact stiffness; outside 1e-3-1e3 the "
+                            "contact is free air or rigid, beyond what k_env (arm and part in series) can be"),
     "--friction": Limit(0.0, 2.0, "-", "Coulomb coefficients of dry contacts lie in 0.05-1 (steel on steel about "
                         "0.6; rubber up to about 1.5)", warn_lo=0.01, warn_hi=1.2),
     "--macro-v-max": Limit(0.0, 10.0, "m/s", "industrial robots move their tool at up to about 2 m/s",
