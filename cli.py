@@ -350,6 +350,15 @@ _BAG_HELP = {
 }
 
 
+def _bag_cli_options():
+    """The ROS 2 bag options of every identify command (one definition; docs/contract.md 1.1)."""
+    return (typer.Option(None, "--time-source", metavar="header|receive", help=_BAG_HELP["time_source"]),
+            typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
+            typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
+            typer.Option(None, "--time-offset", metavar="/TOPIC=S", help=_BAG_HELP["time_offset"]),
+            typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]))
+
+
 def _bag_options(time_source: Optional[str], window: Optional[str], msg_dir: Optional[Path],
                  time_offset: Optional[list[str]], grid: Optional[str]) -> dict[str, Any]:
     """The bag options validated (``load_bag_signals`` keywords); {} when none is given."""
@@ -533,13 +542,11 @@ def identify_lowpass2_cmd(
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
     input_scale: Optional[float] = typer.Option(None, "--input-scale", help=_SCALE_HELP),
     output_scale: Optional[float] = typer.Option(None, "--output-scale", help=_SCALE_HELP),
-    time_source: Optional[str] = typer.Option(None, "--time-source", metavar="header|receive",
-                                              help=_BAG_HELP["time_source"]),
-    window: Optional[str] = typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
-    msg_dir: Optional[Path] = typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
-    time_offset: Optional[list[str]] = typer.Option(None, "--time-offset", metavar="/TOPIC=S",
-                                                    help=_BAG_HELP["time_offset"]),
-    grid: Optional[str] = typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]),
+    time_source: Optional[str] = _bag_cli_options()[0],
+    window: Optional[str] = _bag_cli_options()[1],
+    msg_dir: Optional[Path] = _bag_cli_options()[2],
+    time_offset: Optional[list[str]] = _bag_cli_options()[3],
+    grid: Optional[str] = _bag_cli_options()[4],
 ) -> None:
     """Identify K wc^2 / (s^2 + 2 zeta wc s + wc^2) (macro or micro active side), optionally with an
     input delay (--delay).  FILES may be ROS 2 bags: --input/--output are then /topic.field paths."""
@@ -588,13 +595,11 @@ def identify_flexure_cmd(
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
     input_scale: Optional[float] = typer.Option(None, "--input-scale", help=_SCALE_HELP),
     output_scale: Optional[float] = typer.Option(None, "--output-scale", help=_SCALE_HELP),
-    time_source: Optional[str] = typer.Option(None, "--time-source", metavar="header|receive",
-                                              help=_BAG_HELP["time_source"]),
-    window: Optional[str] = typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
-    msg_dir: Optional[Path] = typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
-    time_offset: Optional[list[str]] = typer.Option(None, "--time-offset", metavar="/TOPIC=S",
-                                                    help=_BAG_HELP["time_offset"]),
-    grid: Optional[str] = typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]),
+    time_source: Optional[str] = _bag_cli_options()[0],
+    window: Optional[str] = _bag_cli_options()[1],
+    msg_dir: Optional[Path] = _bag_cli_options()[2],
+    time_offset: Optional[list[str]] = _bag_cli_options()[3],
+    grid: Optional[str] = _bag_cli_options()[4],
 ) -> None:
     """Identify the passive side (c s + k) / (m s^2 + c s + k + k_env): m, c, k.  FILES may be ROS 2
     bags (--input/--output /topic.field paths)."""
@@ -626,13 +631,11 @@ def identify_stiffness_cmd(
     mat_out: Optional[Path] = typer.Option(None, "--mat", metavar="OUT.mat", help=_MAT_HELP),
     force_scale: Optional[float] = typer.Option(None, "--force-scale", help=_SCALE_HELP),
     position_scale: Optional[float] = typer.Option(None, "--position-scale", help=_SCALE_HELP),
-    time_source: Optional[str] = typer.Option(None, "--time-source", metavar="header|receive",
-                                              help=_BAG_HELP["time_source"]),
-    window: Optional[str] = typer.Option(None, "--window", metavar="START,END", help=_BAG_HELP["window"]),
-    msg_dir: Optional[Path] = typer.Option(None, "--msg-dir", help=_BAG_HELP["msg_dir"]),
-    time_offset: Optional[list[str]] = typer.Option(None, "--time-offset", metavar="/TOPIC=S",
-                                                    help=_BAG_HELP["time_offset"]),
-    grid: Optional[str] = typer.Option(None, "--grid", metavar="/TOPIC", help=_BAG_HELP["grid"]),
+    time_source: Optional[str] = _bag_cli_options()[0],
+    window: Optional[str] = _bag_cli_options()[1],
+    msg_dir: Optional[Path] = _bag_cli_options()[2],
+    time_offset: Optional[list[str]] = _bag_cli_options()[3],
+    grid: Optional[str] = _bag_cli_options()[4],
     resample: bool = typer.Option(False, "--resample", help="Bags: accept stamp jitter beyond the bag "
                                                             "tolerance (receive-time stamps)."),
 ) -> None:
