@@ -75,7 +75,8 @@ class RunResult:
     notes : tuple of str
         Choices and caveats.
     warnings : tuple of str
-        The tunes' warnings (contact states in which a design is unstable, disk margins below
+        The identified plant's implausible values (:func:`mmtool.limits.check_plant`), then the
+        tunes' warnings (contact states in which a design is unstable, disk margins below
         0.4: docs/tuning.md section 10), which the CLI prints on stderr.
     """
 
@@ -261,6 +262,7 @@ def _run_stages(manifest, out: Path, kinds: tuple[str, ...], *, quick: bool, job
     from .emulator.experiments.comparison import comparison_table
     from .emulator.experiments.runner import EXPERIMENTS, run_experiments
     from .io import atomic_write_text
+    from .limits import check_plant
     from .reports.pdf import PagesAhead, build_report
     from .sysid.manifest import identify_manifest
     from .tuning.tune import tune
@@ -281,6 +283,11 @@ def _run_stages(manifest, out: Path, kinds: tuple[str, ...], *, quick: bool, job
         raise PlantError(f"{manifest}: no axis has macro, micro_active, flexure and env datasets, so there is "
                          f"no plant to tune ({'; '.join(ident.notes)}); add the missing datasets")
     plant = ident.plant
+    try:  # the identified plant meets the same plausible ranges as a plant file (mmtool.limits)
+        plant_warnings = check_plant(plant, f"{manifest}: identified plant")
+    except PlantError as e:
+        raise PlantError(str(e).replace("; fix the plant file", "; check the recordings and the manifest's "
+                                        "datasets of that axis")) from None
     if axis not in plant.axes:
         raise OptionError(f"--axis {axis!r}: the identified plant has no such axis (have: {', '.join(plant.axes)})")
     if robot_period is not None or robot_delay is not None:
@@ -422,4 +429,5 @@ def _run_stages(manifest, out: Path, kinds: tuple[str, ...], *, quick: bool, job
                      bandwidth_hz={a: float(tunes[a][axis]["bandwidth_hz"] or float("nan")) for a in PAPER_NAMES},
                      experiment_cutoff_hz=cutoffs, checks_failed=len(ident.failed_checks), pages=rep.pages,
                      notes=tuple(notes),
-                     warnings=tuple(w for per in tunes.values() for d in per.values() for w in d.get("warnings", ())))
+                     warnings=tuple(plant_warnings) + tuple(w for per in tunes.values() for d in per.values()
+                                                            for w in d.get("warnings", ())))

@@ -169,3 +169,30 @@ def _without(d, keys):
     if isinstance(d, list):
         return [_without(v, keys) for v in d]
     return d
+
+
+def test_an_implausible_identified_plant_is_refused_before_tuning(tmp_path, monkeypatch):
+    """The plant run identifies meets the plausible ranges of a plant file (mmtool.limits): a macro
+    cut-off of 1e4 Hz (ten times the 1 kHz controller's Nyquist frequency) cannot come from 1 kHz
+    recordings; run stops with the key, the axis and the bound, and tunes nothing."""
+    from dataclasses import replace
+
+    import mmtool.sysid.manifest as man
+    from mmtool.models import LowPass2
+
+    real = man.identify_manifest
+
+    def implausible(*a, **kw):
+        res = real(*a, **kw)
+        ax = res.plant.axis("x")
+        bad = replace(res.plant, axes={**res.plant.axes, "x": replace(ax, macro=LowPass2.from_fc_hz(1.0, 1.0, 1e4))})
+        return replace(res, plant=bad)
+
+    if not MANIFEST.is_file():
+        pytest.skip("data/default/manifest.toml is absent")
+    monkeypatch.setattr(man, "identify_manifest", implausible)
+    res = runner.invoke(app, ["run", str(MANIFEST), "--out", str(tmp_path / "o"), "--quick", "-q"])
+    assert res.exit_code == 1, res.output
+    assert "macro" in res.stderr and "identified plant" in res.stderr and "axis x" in res.stderr
+    assert "check the recordings" in res.stderr and "Traceback" not in res.output
+    assert not (tmp_path / "o" / "tune_unified.json").exists()
