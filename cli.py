@@ -1282,6 +1282,8 @@ def report_cmd(
                           "--tune TUNE.json, --experiments EXPERIMENTS.json")
     inp = load_report_inputs(plant=plant_file, identify=identify_file, tunes=tune_files or (),
                              experiments=experiments_file)
+    if plant_file is not None and inp["plant"] is not None:  # its implausible values, as tune and experiment
+        _plant_warnings(inp["plant"], plant_file)
     with progress_renderer(True if quiet else None) as progress:
         r = build_report(out, plant=inp["plant"], identify=inp["identify"], tunes=inp["tunes"],
                          experiments=inp["experiments"], sources=inp["sources"], title=title, progress=progress,
