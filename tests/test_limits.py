@@ -178,18 +178,11 @@ def test_the_shipped_plants_are_plausible():
 
 def test_report_warns_about_an_implausible_plant(tmp_path):
     """``mmtool report --plant`` prints the plant file's warnings on stderr, as tune and experiment do."""
-    import json as _json
-    from pathlib import Path as _Path
-
-    from typer.testing import CliRunner as _Runner
-
-    from mmtool.cli import app as _app
-
-    src = _Path(__file__).resolve().parents[1] / "data" / "default" / "source_plant.json"
-    d = _json.loads(src.read_text())
+    src = Path(__file__).resolve().parents[1] / "data" / "default" / "source_plant.json"
+    d = json.loads(src.read_text())
     d["axes"]["x"]["macro"]["fc_hz"] = 600.0
     p = tmp_path / "p.json"
-    p.write_text(_json.dumps(d))
-    r = _Runner().invoke(_app, ["report", "--plant", str(p), "-o", str(tmp_path / "r.pdf"), "--quiet"])
+    p.write_text(json.dumps(d))
+    r = runner.invoke(app, ["report", "--plant", str(p), "-o", str(tmp_path / "r.pdf"), "--quiet"])
     assert r.exit_code == 0, r.output
     assert "mmtool: warning: macro.fc_hz" in r.stderr and "axis x" in r.stderr and "600" in r.stderr
