@@ -16,8 +16,9 @@ H-infinity; half the runs each), the study's default friction 0.3 and 5 mm/s spi
 
 Figures of 2026-12-24 (shared 2-core machine, load average 13.6 -> 18.5, no core free): loop
 35.05 s (28.5 tasks/s), 1 worker 49.03 s (20.4 tasks/s per worker), 2 workers 54.57 s (9.1 per
-worker), loop again 40.38 s; tables identical.  An idle machine was not available: the
-speed-up of a second worker is not measured by these figures (docs/experiments.md, "Studies").
+worker), loop again 40.38 s; tables identical.  On the idle machine (load 0.82 -> 1.05, same
+day): loop 11.51 s (86.9 tasks/s), 1 worker 14.25 s (70.0), 2 workers 7.69 s (129.8 tasks/s, 64.9
+per worker), loop again 11.87 s; tables identical (docs/experiments.md, "Studies").
 """
 
 from __future__ import annotations
