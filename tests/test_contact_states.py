@@ -103,7 +103,7 @@ def test_rigid_body_modes_of_free_air(arch, gains, rigid):
         pp = physical_plant(ax, micro=spec.uses_micro)
         cols = [PLANT_INPUTS.index(c) for c in spec.commands]
         Cy, _ = pp.signal_rows(spec.measurements)
-        assert rigid_states(pp.A, pp.B[:, cols], Cy, None, spec.matrices(gains), pp.states) == want
+        assert rigid_states(pp.A, pp.B[:, cols], Cy, spec.matrices(gains), pp.states) == want
     # taking them out removes exactly their poles at z = 1: the rest of the spectrum is unchanged
     sl = sampled_loop(free, arch, gains, IFACE)
     assert sl.rigid == rigid

@@ -40,7 +40,7 @@ from ..lti.blas import single_blas_thread
 from ..models import CONTACT_STATE_WORDS, AxisPlant, Environment, parse_contact_states
 
 __all__ = ["ContactState", "contact_states", "rigid_states", "RIGID_CONSEQUENCES",
-           "rigid_consequence", "CONTROLLER_STATE", "StateCertificate", "Certificate", "certify", "state_failure", "SOFT_FACTOR", "STIFF_FACTOR",
+           "rigid_consequence", "CONTROLLER_STATE", "StateCertificate", "Certificate", "certify", "merge_states", "SOFT_FACTOR", "STIFF_FACTOR",
            "WALL_FACTOR", "LATERAL_AXES", "state_radius", "SWEEP_MAX_FACTOR", "REQUIRED_SWEEP_MAX_FACTOR",
            "REQUIRED_SWEEP_N", "sweep_failure", "MIN_DISK_MARGIN_WARN", "DEFAULT_CONTACT_STATES",
            "FREE_AIR_SENSITIVITY_PEAK"]
@@ -185,10 +185,16 @@ def contact_states(ax: AxisPlant, axis: str = "x", spec: str | Sequence[Any] | N
             states.append(ContactState("stiff", STIFF_FACTOR, STIFF_FACTOR * k0))
         else:
             states.append(ContactState(f"{t:g} x", float(t), float(t) * k0))
+    return merge_states(states)  # the first label given to a stiffness wins ("nominal" first)
+
+
+def merge_states(*groups: Sequence[ContactState]) -> tuple[ContactState, ...]:
+    """The union of state lists by ``k_env``, the first label of a stiffness kept, by increasing ``k_env``."""
     seen: dict[float, ContactState] = {}
-    for s in states:  # the first label given to a stiffness wins ("nominal" first)
-        seen.setdefault(s.k_env, s)
-    return tuple(sorted(seen.values(), key=lambda s: s.k_env))
+    for g in groups:
+        for st in g:
+            seen.setdefault(st.k_env, st)
+    return tuple(sorted(seen.values(), key=lambda st: st.k_env))
 
 
 def rigid_consequence(state: str) -> str:
@@ -201,8 +207,8 @@ def rigid_consequence(state: str) -> str:
     return "a pure integrator outside every feedback path"
 
 
-def rigid_states(A: np.ndarray, B: np.ndarray, Cy: np.ndarray, Dy_u: np.ndarray | None,
-                 K: tuple[np.ndarray, ...], names: Sequence[str]) -> tuple[str, ...]:
+def rigid_states(A: np.ndarray, B: np.ndarray, Cy: np.ndarray, K: tuple[np.ndarray, ...],
+                 names: Sequence[str]) -> tuple[str, ...]:
     """Plant states that are pure integrators outside every feedback path of the closed loop.
 
     The closed loop ``x' = A x + B u``, ``y = Cy x``, ``u = K(s) y`` (controller ``K = (Ak, Bk,
@@ -215,9 +221,7 @@ def rigid_states(A: np.ndarray, B: np.ndarray, Cy: np.ndarray, Dy_u: np.ndarray 
     A, B : ndarray
         Plant state and command matrices (continuous time).
     Cy : ndarray
-        Rows of the measured signals.
-    Dy_u : ndarray or None
-        Unused (the measurements have no feedthrough of the commands).
+        Rows of the measured signals (they have no feedthrough of the commands).
     K : tuple of ndarray
         The controller's ``(Ak, Bk, Ck, Dk)`` (measurements -> commands).
     names : sequence of str
@@ -265,13 +269,10 @@ class StateCertificate:
     margins : Margins
         Sampled loop with the robot interface: stability, spectral radius (the rigid-body
         modes taken out) and the margins of every loop.
-    rigid_modes : tuple of str
-        Plant states whose pole stays at ``z = 1`` (:data:`RIGID_CONSEQUENCES`).
     """
 
     state: ContactState
     margins: Any
-    rigid_modes: tuple[str, ...] = ()
 
     @property
     def stable(self) -> bool:
@@ -281,10 +282,10 @@ class StateCertificate:
     def spectral_radius(self) -> float:
         return float(self.margins.spectral_radius)
 
-    def worst_disk(self) -> tuple[str, float]:
-        """``(loop, alpha)`` of the loop with the smallest disk margin."""
-        name = min(self.margins.loops, key=lambda k: self.margins.loops[k].disk_alpha)
-        return name, float(self.margins.loops[name].disk_alpha)
+    @property
+    def rigid_modes(self) -> tuple[str, ...]:
+        """States whose pole stays at ``z = 1`` (:func:`rigid_consequence`), from the margins' loop."""
+        return tuple(self.margins.rigid_modes)
 
     def to_dict(self) -> dict[str, Any]:
         d = self.state.to_dict()
@@ -352,33 +353,6 @@ class Certificate:
                                 "spectral_radius": [float(f"{r:.9g}") for r in self.sweep_radius]}}
 
 
-def _state_margins(ax: AxisPlant, spec: Architecture, gains: Mapping[str, Any], iface, *, disk: bool):
-    from .margins import loop_margins
-
-    return loop_margins(ax, spec, gains, iface, disk=disk)
-
-
-def state_failure(cert_state: StateCertificate, required: Mapping[str, float] | None = None,
-                  min_disk: float | None = None) -> str | None:
-    """Why a design fails a state (unstable; with ``required`` a delay margin [s] per loop
-    missed in a contact state; with ``min_disk`` a disk margin below it), or ``None``."""
-    m = cert_state.margins
-    lab = cert_state.state.label
-    if not m.stable:
-        return f"the sampled loop is unstable in {lab} (k_env {cert_state.state.k_env:.4g} N/m, pole modulus " \
-               f"{m.spectral_radius:.6g})"
-    if required is not None and not cert_state.state.free:
-        why = m.shortfall(required)
-        if why:
-            return f"{why} in {lab}"
-    if min_disk is not None:
-        for name, lm in m.loops.items():
-            if not lm.disk_alpha >= min_disk:
-                return (f"the {name} loop's disk margin {lm.disk_alpha:.3f} is below --min-disk-margin "
-                        f"{min_disk:g} in {lab}")
-    return None
-
-
 def state_radius(ax: AxisPlant, spec: Architecture, gains: Mapping[str, Any], iface, k_env: float) -> float:
     """Spectral radius of the sampled loop of ``ax`` at ``k_env`` [N/m] (rigid-body modes taken out)."""
     from .margins import sampled_loop
@@ -425,11 +399,12 @@ def certify(ax: AxisPlant, arch: str | Architecture, gains: Mapping[str, Any], i
         ``n_sweep`` log-spaced points from ``1e-4 x`` nominal plus free air, each change of
         stability refined by bisection on ``log k_env`` to 1e-6 relative.
     """
+    from .margins import loop_margins
+
     spec = get(arch)
     certs = []
     for s in states:
-        m = _state_margins(s.axis(ax), spec, gains, iface, disk=disk)
-        certs.append(StateCertificate(state=s, margins=m, rigid_modes=m.rigid_modes))
+        certs.append(StateCertificate(state=s, margins=loop_margins(s.axis(ax), spec, gains, iface, disk=disk)))
     k0 = ax.k_env
     ks: list[float] = []
     rho: list[float] = []

@@ -218,7 +218,7 @@ def sampled_loop(axis: AxisPlant, arch: str | Architecture, gains: Mapping[str, 
         raise AssertionError("measurements with direct feedthrough of a command")
     Ak, Bk, Ck, Dk = spec.matrices(gains)
     Ac, Bc = pp.A, pp.B[:, cols]
-    rigid = rigid_states(Ac, Bc, Cy, None, (Ak, Bk, Ck, Dk), pp.states) if axis.k_env == 0 else ()
+    rigid = rigid_states(Ac, Bc, Cy, (Ak, Bk, Ck, Dk), pp.states) if axis.k_env == 0 else ()
     if rigid:
         keep = [i for i, n in enumerate(pp.states) if n not in rigid]
         Ac, Bc, Cy = Ac[np.ix_(keep, keep)], Bc[keep], Cy[:, keep]
@@ -388,13 +388,12 @@ def disk_alpha(L: tuple[np.ndarray, ...], T: float, w_grid: np.ndarray, H_grid: 
         x, fx = golden_max(d, w_grid[k - 1], w_grid[k + 1], xtol=1e-10 * w_grid[k])
         if fx > best:
             best, w_best = fx, x
-    for x in (math.pi / T,):
-        try:
-            fx = d(x)
-        except np.linalg.LinAlgError:
-            continue
-        if fx > best:
-            best, w_best = fx, x
+    try:  # the Nyquist frequency itself (z = -1), just past the grid's end
+        f_nyq = d(math.pi / T)
+    except np.linalg.LinAlgError:
+        f_nyq = -math.inf
+    if f_nyq > best:
+        best, w_best = f_nyq, math.pi / T
     # S - 1/2 = (A - B C, B, -C, 1/2) (C already carries the loop's minus sign: L = C (zI - A)^-1 B)
     Am, Bm, Cm, Dm = A - B @ C, B, -C, np.array([[0.5]]) - D
     eye = np.eye(Am.shape[0])

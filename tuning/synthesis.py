@@ -163,7 +163,7 @@ def free_air_plant(axis: AxisPlant, arch: str | Architecture, *, lag=None):
     xcol = PLANT_INPUTS.index("xp_des")
     Cy, Dy = pp.signal_rows(spec.measurements)
     generic = {g.name: (0.01 if g.kind == "time" else 1.0) for g in spec.gains}
-    rigid = rigid_states(pp.A, pp.B[:, ucols], Cy, None, spec.matrices(generic), pp.states)
+    rigid = rigid_states(pp.A, pp.B[:, ucols], Cy, spec.matrices(generic), pp.states)
     if any(r not in pp.states for r in rigid):  # a controller integrator the synthesis cannot exempt
         return None
     keep = [i for i, n in enumerate(pp.states) if n not in rigid]

@@ -22,7 +22,7 @@ from .interface import CONTROLLER_RATE_HZ, PADE_PHASE_TOL_DEG, CommandLag, Sampl
 from .manual import manual_lf
 from .margins import Margins, loop_margins, worst_margins
 from .contact import (MIN_DISK_MARGIN_WARN, Certificate, ContactState, certify, contact_states as states_of,
-                      state_radius, sweep_failure)
+                      merge_states, state_radius, sweep_failure)
 from .plant import plant_variants
 from .synthesis import T_FILTER_BOUNDS, free_air_plant
 from .weightloop import RestartWeightLoop, design_wco, weight_loop
@@ -357,7 +357,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
     models = [("nominal", ax)] + ([] if not robust else variants)
     required = {"macro": min_dm, "micro": iface.controller_period} if model_interface else None
     tuned = states_of(ax, axis, contact_states)
-    certified = _merge_states(tuned, states_of(ax, axis, "all"))
+    certified = merge_states(tuned, states_of(ax, axis, "all"))
     if min_disk_margin is not None and not (isinstance(min_disk_margin, (int, float))
                                             and math.isfinite(min_disk_margin) and 0 < min_disk_margin < 2):
         raise OptionError(f"--min-disk-margin {min_disk_margin!r}: the balanced disk margin alpha must lie in "
@@ -388,7 +388,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
                 if not rho < 1.0:
                     why = (f"the sampled loop is unstable in {st.label} (k_env {st.k_env:.4g} N/m, pole modulus "
                            f"{rho:.6g}{'' if lab == 'nominal' else ', ' + lab})")
-                    if method != "manual" and (lab, st) not in active:
+                    if (lab, st) not in active:
                         raise _EnterState(lab, st, why)
                     return why
         if not robust and len(tuned) > 1:  # every k_env up to REQUIRED_SWEEP_MAX_FACTOR x, between the states
@@ -398,7 +398,7 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
                 if ("nominal", st) not in active:
                     raise _EnterState("nominal", st, why)
                 return why
-        if min_disk_margin is not None and method != "manual":
+        if min_disk_margin is not None:
             for st in tuned:
                 m = loop_margins(st.axis(ax), spec, gains, iface, disk=True)
                 for name, lm in m.loops.items():
@@ -412,7 +412,6 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
 
     needs_accept = required is not None or len(tuned) > 1 or min_disk_margin is not None
     pade_err = None
-    entered: list[str] = []
     restart: dict[str, Any] = {}
     for attempt in range(3):
         while True:
@@ -428,7 +427,6 @@ def tune(plant: Plant | AxisPlant, *, arch: str, axis: str = "x", method: str = 
                 active.append((e.label, e.state))
                 # the next loop starts at the highest point this one found feasible in every state
                 restart = {} if e.lower_hz is None else {"wco_start_hz": e.lower_hz, "start_theta": e.lower_theta}
-                entered.append(f"{e.state.label}{'' if e.label == 'nominal' else ' (' + e.label + ')'}")
                 notes.append(f"{e.why}: that contact state entered the synthesis (active set) and the weight "
                              f"loop started again")
         margins = margins_of(design[0], True)
@@ -509,15 +507,6 @@ class _EnterState(RestartWeightLoop):
         self.label, self.state, self.why = label, state, why
 
 
-def _merge_states(*groups: Sequence[ContactState]) -> tuple[ContactState, ...]:
-    """The union of several state lists by ``k_env`` (the first label wins), sorted."""
-    seen: dict[float, ContactState] = {}
-    for g in groups:
-        for st in g:
-            seen.setdefault(st.k_env, st)
-    return tuple(sorted(seen.values(), key=lambda s: s.k_env))
-
-
 def _state_warnings(cert: Certificate, tuned: Sequence[ContactState], arch: str, axis: str) -> list[str]:
     """The certificate's findings a user must read (docs/tuning.md section 10)."""
     out = []
@@ -528,17 +517,17 @@ def _state_warnings(cert: Certificate, tuned: Sequence[ContactState], arch: str,
             out.append(f"{arch} on axis {axis} is UNSTABLE in {sc.state.label} (k_env {sc.state.k_env:.4g} N/m; "
                        f"sampled loop pole modulus {sc.spectral_radius:.5g}; {kind}): do not load these gains "
                        f"where the tool can be in that state")
+    by_label = {sc.state.label: sc for sc in cert.states}
     low: dict[str, list[tuple[str, float]]] = {}
     for lab, loop, a in cert.disk_below(MIN_DISK_MARGIN_WARN):
-        if next(s for s in cert.states if s.state.label == lab).stable:
+        if by_label[lab].stable:
             low.setdefault(loop, []).append((lab, a))
     for loop, items in low.items():
         lab, a = min(items, key=lambda t: t[1])
-        g_db, p_deg = next(s for s in cert.states if s.state.label == lab).margins.loops[loop].disk_gain_db, \
-            next(s for s in cert.states if s.state.label == lab).margins.loops[loop].disk_phase_deg
+        lm = by_label[lab].margins.loops[loop]
         out.append(f"{arch} on axis {axis}: the {loop} loop's disk margin is below {MIN_DISK_MARGIN_WARN:g} in "
-                   f"{len(items)} of {len(cert.states)} contact states, worst alpha {a:.3f} in {lab} (+-{g_db:.2g} dB "
-                   f"and +-{p_deg:.2g} deg together; "
+                   f"{len(items)} of {len(cert.states)} contact states, worst alpha {a:.3f} in {lab} "
+                   f"(+-{lm.disk_gain_db:.2g} dB and +-{lm.disk_phase_deg:.2g} deg together; "
                    + ", ".join(f"{lb} {al:.3f}" for lb, al in items) + ")")
     return out
 
